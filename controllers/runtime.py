@@ -1,0 +1,161 @@
+"""Run-time discrete state-space objects: the only controller implementation in sstt_mj.
+
+A continuous transfer function is realised, balanced (a diagonal similarity from LAPACK's
+``gebal`` via :func:`scipy.linalg.matrix_balance`, which brings the paper's plant from a
+condition number of ~1e15 to ~30) and discretised with python-control's ``c2d``. It then
+runs in float64 as ``x[k+1] = A x[k] + B u[k]``, ``y[k] = C x[k] + D u[k]``. The raw
+polynomial coefficients are never used at run time.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import control as ct
+import numpy as np
+import scipy.linalg
+
+FILE_FORMAT = "sstt_mj.state_space/1"
+
+
+def balanced_ss(sys) -> ct.StateSpace:
+    """A state-space realisation of ``sys`` balanced by a diagonal similarity transform."""
+    ss = ct.ss(sys)
+    if ss.nstates == 0:
+        return ss
+    _, (scale, _) = scipy.linalg.matrix_balance(ss.A, permute=False, separate=True)
+    T, Ti = np.diag(scale), np.diag(1.0 / scale)
+    return ct.ss(Ti @ ss.A @ T, Ti @ ss.B, ss.C @ T, ss.D)
+
+
+def discretize(sys, rate_hz: float, method: str = "tustin") -> ct.StateSpace:
+    """Balance then discretise at ``rate_hz`` ("tustin" or "zoh")."""
+    if method not in ("tustin", "zoh"):
+        raise ValueError(f"method must be 'tustin' or 'zoh', got {method!r}")
+    if not rate_hz > 0:
+        raise ValueError(f"rate_hz must be > 0, got {rate_hz!r}")
+    return balanced_ss(ct.c2d(balanced_ss(sys), 1.0 / rate_hz, method=method))
+
+
+class StateSpaceFilter:
+    """A SISO discrete state-space system stepped one sample at a time, float64.
+
+    Parameters
+    ----------
+    A, B, C, D : array_like
+        Discrete matrices, shapes (n, n), (n, 1), (1, n), (1, 1).
+    rate_hz : float
+        Sample rate the matrices were discretised at.
+    """
+
+    def __init__(self, A, B, C, D, rate_hz: float):
+        self.A = np.array(A, dtype=np.float64, ndmin=2)
+        n = self.A.shape[0]
+        self.B = np.array(B, dtype=np.float64).reshape(n)
+        self.C = np.array(C, dtype=np.float64).reshape(n)
+        self.D = float(np.asarray(D, dtype=np.float64).reshape(-1)[0])
+        self.rate_hz = float(rate_hz)
+        self.x = np.zeros(n)
+        self._tmp = np.zeros(n)
+
+    @classmethod
+    def from_lti(cls, sys, rate_hz: float, method: str = "tustin") -> "StateSpaceFilter":
+        """Discretise a continuous python-control system (balanced, float64)."""
+        d = discretize(sys, rate_hz, method)
+        return cls(d.A, d.B, d.C, d.D, rate_hz)
+
+    def to_lti(self) -> ct.StateSpace:
+        n = len(self.x)
+        return ct.ss(self.A, self.B.reshape(n, 1), self.C.reshape(1, n), [[self.D]],
+                     1.0 / self.rate_hz)
+
+    def reset(self) -> None:
+        self.x[:] = 0.0
+
+    def output(self, u: float) -> float:
+        """``y = C x + D u`` at the current state (does not advance)."""
+        return float(self.C @ self.x) + self.D * u
+
+    def step(self, u: float) -> float:
+        """Output for input ``u`` at this sample, then advance the state one sample."""
+        y = float(self.C @ self.x) + self.D * u
+        np.dot(self.A, self.x, out=self._tmp)
+        self._tmp += self.B * u
+        self.x, self._tmp = self._tmp, self.x
+        return y
+
+    def to_dict(self) -> dict:
+        return {"A": self.A.tolist(), "B": self.B.tolist(), "C": self.C.tolist(),
+                "D": self.D, "rate_hz": self.rate_hz}
+
+
+class ForceController:
+    """Error-driven force controller: ``command = H_C(reference - measurement)``.
+
+    Parameters
+    ----------
+    filt : StateSpaceFilter
+        The discretised controller.
+    command_limit : float or None
+        Symmetric clamp on the valve command [V]; ``None`` for none. Saturated samples are
+        counted in ``saturated_samples``.
+    name : str
+        What the controller is (kept in saved files and reports).
+    """
+
+    def __init__(self, filt: StateSpaceFilter, command_limit: float | None = None,
+                 name: str = "controller"):
+        if command_limit is not None and not command_limit > 0:
+            raise ValueError(f"command_limit must be > 0 or None, got {command_limit!r}")
+        self.filt, self.command_limit, self.name = filt, command_limit, name
+        self.saturated_samples = 0
+
+    @property
+    def rate_hz(self) -> float:
+        return self.filt.rate_hz
+
+    def reset(self) -> None:
+        self.filt.reset()
+        self.saturated_samples = 0
+
+    def step(self, reference: float, measurement: float) -> float:
+        u = self.filt.step(reference - measurement)
+        lim = self.command_limit
+        if lim is not None and (u > lim or u < -lim):
+            self.saturated_samples += 1
+            u = lim if u > 0 else -lim
+        return u
+
+    def save(self, path) -> Path:
+        """Write the controller as a plain JSON file that :meth:`load` reads back exactly."""
+        path = Path(path)
+        data = {"format": FILE_FORMAT, "name": self.name,
+                "command_limit": self.command_limit, **self.filt.to_dict()}
+        path.write_text(json.dumps(data, indent=1))
+        return path
+
+    @classmethod
+    def load(cls, path) -> "ForceController":
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise ValueError(f"{path}: not a controller file ({exc})") from None
+        if data.get("format") != FILE_FORMAT:
+            raise ValueError(f"{path}: format is {data.get('format')!r}, expected {FILE_FORMAT!r}")
+        filt = StateSpaceFilter(data["A"], data["B"], data["C"], data["D"], data["rate_hz"])
+        return cls(filt, data.get("command_limit"), data.get("name", "controller"))
+
+
+class PassThrough:
+    """The ideal interface: the command is the reference force itself (no loop, no lag)."""
+
+    name = "ideal"
+    saturated_samples = 0
+
+    def reset(self) -> None:
+        pass
+
+    def step(self, reference: float, measurement: float) -> float:
+        return reference

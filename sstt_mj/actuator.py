@@ -1,0 +1,80 @@
+"""Actuator models of the controlled-mass system: valve command in, force on the mass out.
+
+Sign convention (METHOD.md): the actuator pushes the mass with force ``F``; the floor
+receives ``-F``. Everything in sstt_mj reports the *interface force* ``f_m = -F``, the
+force on the separation floor, which must equal the computational base shear ``R_{i+1}``.
+The load cell is read in that same sense, so the controller's reference is ``R_{i+1}``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controllers.paper import FORCE_CAPACITY_N, plant_tf
+from controllers.runtime import StateSpaceFilter
+
+
+class IdealActuator:
+    """A perfect force source: the interface force is the command, at once."""
+
+    name = "ideal"
+
+    def __init__(self, force_capacity: float | None = None):
+        self.force_capacity = force_capacity
+        self.force = 0.0
+
+    def reset(self) -> None:
+        self.force = 0.0
+
+    def step(self, command: float) -> float:
+        self.force = _clamp(command, self.force_capacity)
+        return self.force
+
+
+class IdentifiedActuator:
+    """Eqn 3.1 (valve command to measured force) as a balanced ZOH state space.
+
+    The valve command is held over each physics sample (a DAQ's analog output), hence the
+    zero-order-hold discretisation. The output is clamped at the dynamic force capacity.
+
+    Parameters
+    ----------
+    rate_hz : float
+        Physics rate (4 kHz in the paper's rig).
+    force_capacity : float or None
+        Clamp [N] (24.5 kN for the 911D); ``None`` for none.
+    plant : python-control LTI, optional
+        Another identified plant (e.g. from `sstt identify`).
+    """
+
+    name = "identified"
+
+    def __init__(self, rate_hz: float, force_capacity: float | None = FORCE_CAPACITY_N,
+                 plant=None):
+        self.filt = StateSpaceFilter.from_lti(plant_tf() if plant is None else plant,
+                                              rate_hz, method="zoh")
+        if abs(self.filt.D) > 0:
+            raise ValueError("the actuator model must be strictly proper")
+        self.force_capacity = force_capacity
+        self.force = 0.0
+        self.clamped_samples = 0
+
+    def reset(self) -> None:
+        self.filt.reset()
+        self.force = 0.0
+        self.clamped_samples = 0
+
+    def step(self, command: float) -> float:
+        """Advance one physics sample under ``command``; returns the force at its end."""
+        self.filt.step(command)
+        raw = float(self.filt.C @ self.filt.x)
+        self.force = _clamp(raw, self.force_capacity)
+        if self.force != raw:
+            self.clamped_samples += 1
+        return self.force
+
+
+def _clamp(value: float, limit: float | None) -> float:
+    if limit is None:
+        return float(value)
+    return float(np.clip(value, -limit, limit))

@@ -1,0 +1,250 @@
+"""Validated run configuration, read from and written to TOML.
+
+A run folder keeps ``config.toml``, the fully resolved configuration of the run; passing it
+back with ``sstt run --config`` repeats the run. Unknown keys, wrong types and values out of
+range are refused with a message naming the section and key. The defaults are the paper
+case (Stehman & Nakata, Sections 3-4) on the embedded default motion.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import tomli_w
+
+from controllers.paper import CMS_MASS_KG, FORCE_CAPACITY_N, READINGS, STROKE_LIMIT_M
+
+from .structure import DAMPING_MODELS
+
+
+class ConfigError(ValueError):
+    """A configuration value or file that cannot be used."""
+
+
+def _check(cond: bool, where: str, msg: str) -> None:
+    if not cond:
+        raise ConfigError(f"{where}: {msg}")
+
+
+@dataclass(frozen=True)
+class StructureConfig:
+    floors: int = 6
+    floor_mass_kg: float = 35.0
+    first_frequency_hz: float = 2.5
+    damping_ratio: float = 0.05
+    damping_model: str = "story"
+    split_floor: int = 2
+
+    def validate(self) -> None:
+        w = "structure"
+        _check(self.floors >= 2, f"{w}.floors", f"need >= 2 floors, got {self.floors}")
+        _check(self.floor_mass_kg > 0, f"{w}.floor_mass_kg", "must be > 0")
+        _check(self.first_frequency_hz > 0, f"{w}.first_frequency_hz", "must be > 0")
+        _check(0 <= self.damping_ratio < 1, f"{w}.damping_ratio", "must be in [0, 1)")
+        _check(self.damping_model in DAMPING_MODELS, f"{w}.damping_model",
+               f"must be one of {DAMPING_MODELS}, got {self.damping_model!r}")
+        _check(1 <= self.split_floor < self.floors, f"{w}.split_floor",
+               f"must be in 1..{self.floors - 1}, got {self.split_floor}")
+
+
+@dataclass(frozen=True)
+class MotionConfig:
+    file: str = ""
+    """Path of an AT2, two-column or CSV record; empty for the embedded default."""
+    units: str = ""
+    """Units of a two-column/CSV file ("g", "m/s2", "cm/s2", "mm/s2"); empty: g or header."""
+    target_pga_g: float = 0.5
+    """Scale the record to this PGA [g]; 0 keeps the record as it is."""
+    baseline_order: int = -1
+    """Polynomial baseline correction order 0..3; -1 for none."""
+    highpass_hz: float = 0.0
+    """Zero-phase Butterworth high-pass corner [Hz]; 0 for none."""
+    duration_s: float = 0.0
+    """Use only the first seconds of the record; 0 for all of it."""
+
+    def validate(self) -> None:
+        w = "motion"
+        _check(self.target_pga_g >= 0, f"{w}.target_pga_g", "must be >= 0")
+        _check(-1 <= self.baseline_order <= 3, f"{w}.baseline_order", "must be -1..3")
+        _check(self.highpass_hz >= 0, f"{w}.highpass_hz", "must be >= 0")
+        _check(self.duration_s >= 0, f"{w}.duration_s", "must be >= 0")
+
+
+@dataclass(frozen=True)
+class IntegrationConfig:
+    dt_s: float = 0.001
+    gamma: float = 0.5
+    beta: float = 1.0 / 6.0
+    substeps: int = 4
+    """Physics/controller samples per structural step (4 gives 4 kHz at dt = 1 ms)."""
+
+    def validate(self) -> None:
+        w = "integration"
+        _check(0 < self.dt_s <= 0.1, f"{w}.dt_s", f"must be in (0, 0.1] s, got {self.dt_s}")
+        _check(self.gamma >= 0.5, f"{w}.gamma", "must be >= 1/2")
+        _check(self.beta >= 0, f"{w}.beta", "must be >= 0")
+        _check(1 <= self.substeps <= 100, f"{w}.substeps", "must be in 1..100")
+
+
+@dataclass(frozen=True)
+class InterfaceConfig:
+    model: str = "cms"
+    """"cms": the paper's closed-loop controlled mass; "ideal": the force is the reference."""
+    delay_steps: int = 1
+    """Structural steps between computing the base shear and applying it (paper: 1).
+    0 is only possible with the ideal interface on the numerical twin (exact coupling)."""
+    controller_reading: str = "corrected"
+    """Reading of Eqn 3.2's garbled coefficient: "corrected" (5.3394e4) or "literal"."""
+    controller_den: tuple[float, ...] = ()
+    """Controller denominator to use instead of the paper's (highest power first)."""
+    discretization: str = "tustin"
+    command_limit_v: float = 0.0
+    """Valve command clamp [V]; 0 for none."""
+
+    def validate(self) -> None:
+        w = "interface"
+        _check(self.model in ("cms", "ideal"), f"{w}.model",
+               f"must be 'cms' or 'ideal', got {self.model!r}")
+        _check(self.delay_steps in (0, 1), f"{w}.delay_steps", "must be 0 or 1")
+        _check(not (self.delay_steps == 0 and self.model != "ideal"), f"{w}.delay_steps",
+               "0 (no lag) needs model = 'ideal'")
+        _check(self.controller_reading in READINGS, f"{w}.controller_reading",
+               f"must be one of {sorted(READINGS)}")
+        _check(self.discretization in ("tustin", "zoh"), f"{w}.discretization",
+               "must be 'tustin' or 'zoh'")
+        _check(self.command_limit_v >= 0, f"{w}.command_limit_v", "must be >= 0")
+        _check(all(math.isfinite(c) for c in self.controller_den), f"{w}.controller_den",
+               "coefficients must be finite")
+
+
+@dataclass(frozen=True)
+class CmsConfig:
+    mass_kg: float = CMS_MASS_KG
+    stroke_limit_m: float = STROKE_LIMIT_M
+    force_capacity_n: float = FORCE_CAPACITY_N
+
+    def validate(self) -> None:
+        for name in ("mass_kg", "stroke_limit_m", "force_capacity_n"):
+            _check(getattr(self, name) > 0, f"cms.{name}", "must be > 0")
+
+
+@dataclass(frozen=True)
+class RigConfig:
+    kind: str = "twin"
+    """"twin": the numerical experimental substructure (the paper's method)."""
+
+    def validate(self) -> None:
+        _check(self.kind in RIG_KINDS, "rig.kind", f"must be one of {RIG_KINDS}")
+
+
+RIG_KINDS = ("twin",)
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    structure: StructureConfig = field(default_factory=StructureConfig)
+    motion: MotionConfig = field(default_factory=MotionConfig)
+    integration: IntegrationConfig = field(default_factory=IntegrationConfig)
+    interface: InterfaceConfig = field(default_factory=InterfaceConfig)
+    cms: CmsConfig = field(default_factory=CmsConfig)
+    rig: RigConfig = field(default_factory=RigConfig)
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            getattr(self, f.name).validate()
+
+    # ---- conversions ----------------------------------------------------------------
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        out = {}
+        for f in dataclasses.fields(self):
+            sec = dataclasses.asdict(getattr(self, f.name))
+            out[f.name] = {k: list(v) if isinstance(v, tuple) else v for k, v in sec.items()}
+        return out
+
+    def to_toml(self) -> str:
+        return ("# sstt_mj run configuration (re-run with: sstt run --config THIS_FILE)\n"
+                + tomli_w.dumps(self.to_dict()))
+
+    def save(self, path) -> Path:
+        path = Path(path)
+        path.write_text(self.to_toml())
+        return path
+
+    @classmethod
+    def from_dict(cls, data: dict, where: str = "config") -> "RunConfig":
+        sections = {}
+        known = {f.name: f.type for f in dataclasses.fields(cls)}
+        for name, values in data.items():
+            _check(name in known, f"{where}: [{name}]",
+                   f"unknown section (known: {', '.join(known)})")
+            _check(isinstance(values, dict), f"{where}: [{name}]", "must be a table")
+            sec_cls = _SECTIONS[name]
+            sections[name] = _build(sec_cls, values, f"{where}: {name}")
+        try:
+            return cls(**sections)
+        except ConfigError as exc:
+            raise ConfigError(f"{where}: {exc}") from None
+
+    @classmethod
+    def load(cls, path) -> "RunConfig":
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text())
+        except FileNotFoundError:
+            raise ConfigError(f"{path}: file not found") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+        return cls.from_dict(data, where=str(path))
+
+    def replace(self, **sections: dict[str, Any]) -> "RunConfig":
+        """A copy with some fields changed: ``cfg.replace(motion={"target_pga_g": 0.3})``."""
+        data = self.to_dict()
+        for name, values in sections.items():
+            _check(name in data, name, "unknown section")
+            data[name].update(values)
+        return RunConfig.from_dict(data, where="override")
+
+
+_SECTIONS = {"structure": StructureConfig, "motion": MotionConfig,
+             "integration": IntegrationConfig, "interface": InterfaceConfig,
+             "cms": CmsConfig, "rig": RigConfig}
+
+
+def _build(sec_cls, values: dict, where: str):
+    fields = {f.name: f for f in dataclasses.fields(sec_cls)}
+    kwargs = {}
+    for key, value in values.items():
+        _check(key in fields, f"{where}.{key}",
+               f"unknown key (known: {', '.join(fields)})")
+        default = fields[key].default
+        kwargs[key] = _coerce(value, default, f"{where}.{key}")
+    return sec_cls(**kwargs)
+
+
+def _coerce(value, default, where: str):
+    if isinstance(default, bool):
+        _check(isinstance(value, bool), where, f"must be true or false, got {value!r}")
+        return value
+    if isinstance(default, int):
+        _check(isinstance(value, int) and not isinstance(value, bool), where,
+               f"must be an integer, got {value!r}")
+        return value
+    if isinstance(default, float):
+        _check(isinstance(value, (int, float)) and not isinstance(value, bool), where,
+               f"must be a number, got {value!r}")
+        _check(math.isfinite(value), where, "must be finite")
+        return float(value)
+    if isinstance(default, str):
+        _check(isinstance(value, str), where, f"must be a string, got {value!r}")
+        return value
+    if isinstance(default, tuple):
+        _check(isinstance(value, (list, tuple)), where, f"must be a list, got {value!r}")
+        _check(all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value),
+               where, "must be a list of numbers")
+        return tuple(float(v) for v in value)
+    raise ConfigError(f"{where}: unsupported field type")  # pragma: no cover

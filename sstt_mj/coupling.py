@@ -1,0 +1,170 @@
+"""The coupling loop of the substructure shake table test (the paper's Fig. 2).
+
+One structural step ``n -> n+1`` (``dt``, 1 ms in the paper)::
+
+    r = R_{i+1}(t_n)                       base shear of the last step (one-step lag)
+    repeat `substeps` times (4 kHz):       controller and actuator at the physics rate
+        y = rig.load_cell()
+        u = controller.step(r, y)
+        rig.step(u, a_g(t_k+1))            table driven to the ground motion
+    a_gc = absolute acceleration of floor i (from the rig, t_{n+1})
+    R_{i+1}(t_{n+1}) = computational.step(a_gc)
+
+The rig can be anything with the interface of :mod:`sstt_mj.experimental`: the numerical
+twin, the MuJoCo rig, a real rig behind the hardware bridge. With ``delay_steps = 0`` and
+an ideal interface on the numerical twin the loop solves both substructures together each
+step (a scalar equation, since everything is linear) and reproduces the entire structure
+to round-off: the check that the split itself is exact.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class Histories:
+    """Time histories of a substructured run, at the structural rate unless named ``_fast``.
+
+    Floors are numbered bottom first; ``u``, ``v`` are relative to the base of the entire
+    structure (the table), ``a_abs`` absolute. Forces in N, lengths in m.
+    """
+
+    t: np.ndarray
+    ground_accel: np.ndarray
+    table_accel: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    a_abs: np.ndarray
+    computational_base_accel: np.ndarray
+    separation_accel: np.ndarray
+    base_shear: np.ndarray
+    reference_force: np.ndarray
+    achieved_force: np.ndarray
+    stroke: np.ndarray
+    command: np.ndarray
+    t_fast: np.ndarray
+    reference_fast: np.ndarray
+    force_fast: np.ndarray
+    command_fast: np.ndarray
+    extra: dict = field(default_factory=dict)
+
+    def as_arrays(self) -> dict[str, np.ndarray]:
+        out = {k: v for k, v in vars(self).items() if k != "extra"}
+        out.update({f"extra_{k}": v for k, v in self.extra.items()})
+        return out
+
+
+class CouplingLoop:
+    """Runs a rig, a controller and the computational substructure together.
+
+    Parameters
+    ----------
+    rig : experimental substructure (see :mod:`sstt_mj.experimental`)
+    controller : object with ``reset()`` and ``step(reference, measurement) -> command``
+    computational : :class:`sstt_mj.computational.ComputationalSubstructure`
+    substeps : int
+        Physics samples per structural step.
+    delay_steps : {0, 1}
+        Lag of the base shear (1 in the paper).
+    """
+
+    def __init__(self, rig, controller, computational, substeps: int, delay_steps: int = 1):
+        if delay_steps not in (0, 1):
+            raise ValueError(f"delay_steps must be 0 or 1, got {delay_steps!r}")
+        if delay_steps == 0 and not hasattr(rig, "affine_separation_accel"):
+            raise ValueError("delay_steps = 0 (no lag) needs a linear rig with an ideal "
+                             "interface (the numerical twin)")
+        self.rig, self.controller, self.comp = rig, controller, computational
+        self.substeps, self.delay_steps = int(substeps), delay_steps
+
+    def run(self, ground_accel_fast: np.ndarray, dt: float, progress=None) -> Histories:
+        """Run over a ground motion sampled at the physics rate.
+
+        Parameters
+        ----------
+        ground_accel_fast : ndarray, shape (N * substeps + 1,)
+            Ground acceleration [m/s^2] at ``t = k dt / substeps``.
+        dt : float
+            Structural step [s].
+        progress : callable(int) or None
+            Called with the number of structural steps done, every 1000 steps.
+        """
+        S = self.substeps
+        ag_fast = np.asarray(ground_accel_fast, dtype=float)
+        if (len(ag_fast) - 1) % S:
+            raise ValueError("ground motion length must be N * substeps + 1 samples")
+        N = (len(ag_fast) - 1) // S
+        rig, ctrl, comp = self.rig, self.controller, self.comp
+        nexp, ncomp = rig.n_floors, comp.sub.ndof
+        nfl = nexp + ncomp
+        H = _allocate(N, S, nfl, dt)
+        H.ground_accel[:] = ag_fast[::S]
+
+        rig.reset(ag_fast[0])
+        ctrl.reset()
+        self._record(H, 0, comp.reset(rig.sample()[2][-1]), 0.0, 0.0)
+        exact = self.delay_steps == 0
+        ref_fast, force_fast, cmd_fast = H.reference_fast, H.force_fast, H.command_fast
+        for n in range(N):
+            r = H.base_shear[n]
+            k0 = n * S
+            if exact:
+                a_t = ag_fast[k0 + S]
+                a0, h = rig.affine_separation_accel(a_t)
+                R0, g = comp.affine_shear()
+                f = (R0 + g * a0) / (1.0 - g * h)
+                rig.step_exact(f, a_t)
+                r = u = f
+                ref_fast[k0 + 1: k0 + S + 1] = f
+                force_fast[k0 + 1: k0 + S + 1] = f
+                cmd_fast[k0 + 1: k0 + S + 1] = f
+            else:
+                for s in range(S):
+                    k = k0 + s
+                    y = rig.load_cell()
+                    u = ctrl.step(r, y)
+                    rig.step(u, ag_fast[k + 1])
+                    ref_fast[k + 1] = r
+                    cmd_fast[k + 1] = u
+                    force_fast[k + 1] = rig.load_cell()
+            a_gc = rig.sample()[2][-1]
+            shear = comp.step(a_gc)
+            self._record(H, n + 1, shear, r, u)
+            if progress is not None and (n + 1) % 1000 == 0:
+                progress(n + 1)
+        if progress is not None:
+            progress(N)
+        return H
+
+    def _record(self, H: Histories, n: int, shear: float, reference: float, command: float):
+        u, v, a, table_accel, force, stroke = self.rig.sample()
+        ne = len(u)
+        H.u[n, :ne], H.v[n, :ne], H.a_abs[n, :ne] = u, v, a
+        zc, nc = self.comp.state, self.comp.sub.ndof
+        a_sep = a[-1]
+        H.u[n, ne:] = u[-1] + zc[:nc]
+        H.v[n, ne:] = v[-1] + zc[nc:2 * nc]
+        H.a_abs[n, ne:] = a_sep + zc[2 * nc:]
+        H.table_accel[n] = table_accel
+        H.separation_accel[n] = a_sep
+        H.computational_base_accel[n] = a_sep
+        H.base_shear[n] = shear
+        H.reference_force[n] = reference
+        H.achieved_force[n] = force
+        H.stroke[n] = stroke
+        H.command[n] = command
+
+
+def _allocate(N: int, S: int, nfl: int, dt: float) -> Histories:
+    z1 = lambda: np.zeros(N + 1)  # noqa: E731
+    zf = lambda: np.zeros(N * S + 1)  # noqa: E731
+    return Histories(
+        t=np.arange(N + 1) * dt, ground_accel=z1(), table_accel=z1(),
+        u=np.zeros((N + 1, nfl)), v=np.zeros((N + 1, nfl)), a_abs=np.zeros((N + 1, nfl)),
+        computational_base_accel=z1(), separation_accel=z1(), base_shear=z1(),
+        reference_force=z1(), achieved_force=z1(), stroke=z1(), command=z1(),
+        t_fast=np.arange(N * S + 1) * (dt / S), reference_fast=zf(), force_fast=zf(),
+        command_fast=zf())

@@ -1,0 +1,118 @@
+"""Experimental substructures: what stands on the shake table, seen through its sensors.
+
+Every rig (the numerical twin here, the MuJoCo rig, a real rig behind the hardware bridge)
+offers the same small interface to the coupling loop:
+
+``reset(a_g0)``
+    At rest, table acceleration ``a_g0``.
+``load_cell() -> float``
+    Measured interface force on the separation floor [N] (the controller's feedback).
+``step(command, table_accel)``
+    Advance one physics sample under valve ``command`` while the table is driven towards
+    the acceleration ``table_accel`` [m/s^2] of the end of the sample.
+``sample() -> (u, v, a_abs, table_accel, force, stroke)``
+    Floors' displacement and velocity relative to the table [m, m/s], their absolute
+    accelerations [m/s^2], the table's acceleration, the interface force on floor i [N]
+    and the piston stroke (mass relative to floor i) [m], at the current time.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .newmark import Newmark
+from .structure import LinearSubstructure
+
+
+class NumericalTwin:
+    """The paper's own experimental substructure: floors ``1..i`` integrated by Newmark.
+
+    The table is ideal (its acceleration is the ground motion). The floors are integrated
+    at the structural step ``dt`` (the paper's method); the actuator runs at the physics
+    rate, ``substeps`` samples per structural step, and the floors take the force of the
+    end of the step. The controlled mass is not a degree of freedom of the floors' model:
+    its stroke is integrated from its absolute acceleration ``-f_m / m_a`` minus floor i's
+    absolute acceleration (trapezoidal rule, exact for the piecewise-linear samples).
+
+    Parameters
+    ----------
+    sub : LinearSubstructure
+        The experimental floors (from :meth:`ShearBuilding.split`).
+    actuator : IdealActuator or IdentifiedActuator
+    dt : float
+        Structural step [s].
+    substeps : int
+        Physics samples per structural step (4 for 4 kHz at 1 ms).
+    cms_mass : float
+        Controlled mass [kg].
+    """
+
+    name = "twin"
+
+    def __init__(self, sub: LinearSubstructure, actuator, dt: float, substeps: int,
+                 cms_mass: float, gamma: float = 0.5, beta: float = 1 / 6):
+        if int(substeps) != substeps or substeps < 1:
+            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+        if not cms_mass > 0:
+            raise ValueError(f"cms_mass must be > 0, got {cms_mass!r}")
+        self.sub, self.actuator = sub, actuator
+        self.dt, self.substeps, self.cms_mass = float(dt), int(substeps), float(cms_mass)
+        self.physics_rate_hz = substeps / dt
+        self.n_floors = sub.ndof
+        nd = sub.ndof
+        e_top = np.zeros(nd)
+        e_top[-1] = 1.0
+        self.nm = Newmark(sub.M, sub.C, sub.K, np.column_stack([sub.influence, e_top]),
+                          dt, gamma, beta)
+        self._in = np.zeros(2)
+        self.reset()
+
+    def reset(self, a_g0: float = 0.0) -> None:
+        self.actuator.reset()
+        self._count = 0
+        self.table_accel = float(a_g0)
+        self.nm.reset(inputs0=[a_g0, 0.0])
+        self.stroke = self.stroke_rate = 0.0
+        self._mass_rel_accel = -self._sep_abs()
+
+    def _sep_abs(self) -> float:
+        return self.table_accel + float(self.nm.state[3 * self.n_floors - 1])
+
+    def load_cell(self) -> float:
+        return self.actuator.force
+
+    def step(self, command: float, table_accel: float) -> None:
+        force = self.actuator.step(command)
+        self._count += 1
+        if self._count == self.substeps:
+            self._structural_step(force, table_accel)
+
+    def _structural_step(self, force: float, table_accel: float) -> None:
+        self._count = 0
+        self.table_accel = table_accel
+        self._in[0], self._in[1] = table_accel, force
+        self.nm.step(self._in)
+        # stroke: s'' = -f/m_a - a_i,abs, trapezoidal rule over the step
+        acc = -force / self.cms_mass - self._sep_abs()
+        h, acc_sum = self.dt, self._mass_rel_accel + acc
+        self.stroke += h * self.stroke_rate + h * h / 4 * acc_sum
+        self.stroke_rate += h / 2 * acc_sum
+        self._mass_rel_accel = acc
+
+    def sample(self):
+        nd, z = self.n_floors, self.nm.state
+        return (z[:nd], z[nd:2 * nd], z[2 * nd:] + self.table_accel, self.table_accel,
+                self.actuator.force, self.stroke)
+
+    def affine_separation_accel(self, table_accel: float) -> tuple[float, float]:
+        """``(a0, h)`` with next step's floor-i absolute acceleration ``a0 + h f`` (exact
+        coupling with an ideal actuator, no lag)."""
+        nm, nd = self.nm, self.n_floors
+        row = 3 * nd - 1
+        a0 = float(nm.A[row] @ nm.state) + nm.B[row, 0] * table_accel + table_accel
+        return a0, float(nm.B[row, 1])
+
+    def step_exact(self, force: float, table_accel: float) -> None:
+        """One whole structural step with a known end-of-step force (ideal, no lag)."""
+        self.actuator.force = force
+        self._structural_step(force, table_accel)

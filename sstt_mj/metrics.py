@@ -1,0 +1,106 @@
+"""Error measures of a substructured run.
+
+* Eqn 4.1 of the paper, for every floor and for displacement, velocity and absolute
+  acceleration: ``E_RMS = sqrt(mean((phi_E - phi_S)^2)) / max|phi_E|``, in percent.
+* Interface-force tracking, after the RTHS benchmark (Silva et al. 2020):
+
+  - ``J1``: time delay [ms] of the achieved force behind the reference, the lag that
+    maximises their cross-correlation (refined by a parabola through the peak);
+  - ``J2``: normalised RMS tracking error ``sqrt(sum (f - r)^2 / sum r^2)`` [%];
+  - ``J3``: peak tracking error ``max|f - r| / max|r|`` [%].
+
+* The three compatibility conditions of METHOD.md, each as an Eqn 4.1-style error [%]
+  (RMS of the difference over the peak of the target):
+
+  1. experimental acceleration: table acceleration vs ground acceleration;
+  2. computational acceleration: the computational base acceleration vs the absolute
+     acceleration of floor i;
+  3. interface force: the achieved force on floor i vs the computational base shear, both
+     at the same instant (this includes the one-step lag of the method).
+
+* Stroke demand: the controlled mass relative to floor i, against the actuator stroke.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.signal
+
+
+def rms_error_percent(entire: np.ndarray, sub: np.ndarray) -> np.ndarray:
+    """Eqn 4.1 column by column, in percent."""
+    entire, sub = np.asarray(entire, float), np.asarray(sub, float)
+    peak = np.max(np.abs(entire), axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return 100 * np.sqrt(np.mean((entire - sub) ** 2, axis=0)) / peak
+
+
+def delay_ms(reference: np.ndarray, achieved: np.ndarray, dt: float,
+             max_lag_s: float = 0.2) -> float:
+    """J1: delay of ``achieved`` behind ``reference`` by cross-correlation [ms]."""
+    r = np.asarray(reference, float) - np.mean(reference)
+    a = np.asarray(achieved, float) - np.mean(achieved)
+    if not np.any(r) or not np.any(a):
+        return float("nan")
+    xc = scipy.signal.correlate(a, r, mode="full", method="fft")
+    lags = scipy.signal.correlation_lags(len(a), len(r), mode="full")
+    keep = np.abs(lags) <= int(round(max_lag_s / dt))
+    xc, lags = xc[keep], lags[keep]
+    k = int(np.argmax(xc))
+    shift = 0.0
+    if 0 < k < len(xc) - 1:
+        y0, y1, y2 = xc[k - 1], xc[k], xc[k + 1]
+        den = y0 - 2 * y1 + y2
+        shift = 0.5 * (y0 - y2) / den if den != 0 else 0.0
+    return float((lags[k] + shift) * dt * 1e3)
+
+
+def tracking(reference: np.ndarray, achieved: np.ndarray, dt: float) -> dict[str, float]:
+    """J1 [ms], J2 [%], J3 [%] of ``achieved`` against ``reference``."""
+    r, f = np.asarray(reference, float), np.asarray(achieved, float)
+    e = f - r
+    return {"J1_ms": delay_ms(r, f, dt),
+            "J2_percent": float(100 * np.sqrt(np.sum(e**2) / np.sum(r**2))),
+            "J3_percent": float(100 * np.max(np.abs(e)) / np.max(np.abs(r)))}
+
+
+def compatibility_percent(target: np.ndarray, achieved: np.ndarray) -> float:
+    """RMS of ``achieved - target`` over the peak of ``target``, in percent."""
+    target = np.asarray(target, float)
+    peak = np.max(np.abs(target))
+    if peak == 0:
+        return 0.0 if not np.any(achieved) else float("inf")
+    return float(100 * np.sqrt(np.mean((np.asarray(achieved) - target) ** 2)) / peak)
+
+
+def summarize(entire, H, dt: float, stroke_limit_m: float) -> dict:
+    """The summary of a run: ``entire`` an EntireResponse, ``H`` the loop's Histories."""
+    quantities = {"displacement": (entire.u, H.u), "velocity": (entire.v, H.v),
+                  "acceleration": (entire.a_abs, H.a_abs)}
+    per_floor = {q: rms_error_percent(e, s) for q, (e, s) in quantities.items()}
+    nfl = entire.u.shape[1]
+    rms = {"top": {q: float(per_floor[q][-1]) for q in quantities},
+           "floors_top_first": [
+               {"floor": int(j + 1), **{q: float(per_floor[q][j]) for q in quantities}}
+               for j in range(nfl - 1, -1, -1)]}
+    peak_stroke = float(np.max(np.abs(H.stroke)))
+    k_peak = int(np.argmax(np.abs(H.stroke)))
+    beyond = np.abs(H.stroke) >= stroke_limit_m
+    return {
+        "rms_error_percent": rms,
+        "interface_force": tracking(H.reference_force[1:], H.achieved_force[1:], dt),
+        "compatibility_percent": {
+            "experimental_acceleration": compatibility_percent(H.ground_accel, H.table_accel),
+            "computational_acceleration": compatibility_percent(
+                H.separation_accel, H.computational_base_accel),
+            "interface_force": compatibility_percent(H.base_shear, H.achieved_force),
+        },
+        "stroke": {"peak_mm": peak_stroke * 1e3, "limit_mm": stroke_limit_m * 1e3,
+                   "time_of_peak_s": float(H.t[k_peak]),
+                   "within_limit": bool(peak_stroke < stroke_limit_m),
+                   "time_beyond_limit_s": float(np.count_nonzero(beyond) * dt)},
+        "peaks": {"base_shear_n": float(np.max(np.abs(H.base_shear))),
+                  "achieved_force_n": float(np.max(np.abs(H.achieved_force))),
+                  "command": float(np.max(np.abs(H.command_fast))),
+                  "top_displacement_mm": float(np.max(np.abs(entire.u[:, -1])) * 1e3)},
+    }

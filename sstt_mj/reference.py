@@ -1,0 +1,36 @@
+"""The entire structure (Eqn 2.1) under the true ground motion: the reference of every run."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .newmark import Newmark
+from .structure import ShearBuilding
+
+
+@dataclass
+class EntireResponse:
+    """Floor responses of the entire structure, shape (N, n): ``u``, ``v`` relative to the
+    ground [m, m/s], ``a_abs`` absolute [m/s^2]; ``story_shear[:, j]`` is ``R_{j+1}`` [N]."""
+
+    t: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    a_abs: np.ndarray
+    story_shear: np.ndarray
+
+
+def entire_response(building: ShearBuilding, ground_accel: np.ndarray, dt: float,
+                    gamma: float = 0.5, beta: float = 1 / 6) -> EntireResponse:
+    """Newmark solution of the whole building (the same integrator as the substructures)."""
+    sub = building.entire()
+    ag = np.asarray(ground_accel, dtype=float)
+    states = Newmark(sub.M, sub.C, sub.K, sub.influence, dt, gamma, beta).run(ag)
+    n = sub.ndof
+    u, v, a = states[:, :n], states[:, n:2 * n], states[:, 2 * n:]
+    drift = np.diff(u, axis=1, prepend=0.0)
+    drift_rate = np.diff(v, axis=1, prepend=0.0)
+    shear = building.story_stiffness * drift + building.story_damping * drift_rate
+    return EntireResponse(np.arange(len(ag)) * dt, u, v, a + ag[:, None], shear)

@@ -1,0 +1,111 @@
+"""Assemble and run a substructured test from a :class:`~sstt_mj.config.RunConfig`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from controllers.paper import controller_tf
+from controllers.runtime import ForceController, PassThrough, StateSpaceFilter
+
+from .actuator import IdealActuator, IdentifiedActuator
+from .computational import ComputationalSubstructure
+from .config import RunConfig
+from .coupling import CouplingLoop, Histories
+from .default_motion import default_motion
+from .experimental import NumericalTwin
+from .ground_motion import GroundMotion, load_motion
+from .metrics import summarize
+from .reference import EntireResponse, entire_response
+from .structure import ShearBuilding
+
+
+@dataclass
+class RunResult:
+    config: RunConfig
+    motion: GroundMotion
+    scale_factor: float
+    entire: EntireResponse
+    histories: Histories
+    summary: dict
+
+
+def building_from(cfg: RunConfig) -> ShearBuilding:
+    s = cfg.structure
+    return ShearBuilding(s.floors, s.floor_mass_kg, s.first_frequency_hz, s.damping_ratio,
+                         s.damping_model)
+
+
+def prepare_motion(cfg: RunConfig) -> tuple[GroundMotion, float]:
+    """Load, trim, baseline-correct, high-pass and scale the configured motion.
+
+    Returns the processed record (at its own sampling) and the scale factor applied.
+    """
+    m = cfg.motion
+    if m.file:
+        motion = load_motion(Path(m.file).expanduser(), units=m.units or None)
+    else:
+        motion = default_motion()
+    if m.duration_s:
+        motion = motion.trimmed(m.duration_s)
+    if m.baseline_order >= 0:
+        motion = motion.baseline_corrected(m.baseline_order)
+    if m.highpass_hz:
+        motion = motion.highpassed(m.highpass_hz)
+    factor = 1.0
+    if m.target_pga_g:
+        motion, factor = motion.scaled_to_pga(m.target_pga_g)
+    return motion, factor
+
+
+def physics_samples(motion: GroundMotion, dt: float, substeps: int) -> np.ndarray:
+    """The motion linearly interpolated at ``dt / substeps``, ``N * substeps + 1`` samples."""
+    fast = motion.resampled(dt / substeps).accel
+    n = (len(fast) - 1) // substeps
+    return np.ascontiguousarray(fast[: n * substeps + 1])
+
+
+def build_loop(cfg: RunConfig, building: ShearBuilding) -> CouplingLoop:
+    it, itf = cfg.integration, cfg.interface
+    exp_sub, comp_sub = building.split(cfg.structure.split_floor)
+    rate = it.substeps / it.dt_s
+    if itf.model == "ideal":
+        actuator, controller = IdealActuator(), PassThrough()
+    else:
+        actuator = IdentifiedActuator(rate, cfg.cms.force_capacity_n)
+        den = itf.controller_den or None
+        filt = StateSpaceFilter.from_lti(controller_tf(itf.controller_reading, den=den),
+                                         rate, itf.discretization)
+        controller = ForceController(filt, itf.command_limit_v or None,
+                                     name=f"paper Eqn 3.2 ({itf.controller_reading})")
+    rig = NumericalTwin(exp_sub, actuator, it.dt_s, it.substeps, cfg.cms.mass_kg,
+                        it.gamma, it.beta)
+    comp = ComputationalSubstructure(comp_sub, it.dt_s, it.gamma, it.beta)
+    return CouplingLoop(rig, controller, comp, it.substeps, itf.delay_steps)
+
+
+def run(cfg: RunConfig, progress=None) -> RunResult:
+    """Run the entire-structure reference and the substructured test; summarise them."""
+    building = building_from(cfg)
+    motion, factor = prepare_motion(cfg)
+    it = cfg.integration
+    ag_fast = physics_samples(motion, it.dt_s, it.substeps)
+    loop = build_loop(cfg, building)
+    H = loop.run(ag_fast, it.dt_s, progress=progress)
+    entire = entire_response(building, H.ground_accel, it.dt_s, it.gamma, it.beta)
+    summary = summarize(entire, H, it.dt_s, cfg.cms.stroke_limit_m)
+    demand = motion.table_demand()
+    summary["motion"] = {"name": motion.name, "source": motion.source,
+                         "scale_factor": factor, "pga_g": motion.pga_g,
+                         "duration_s": float(H.t[-1]), "table_demand": demand}
+    summary["structure"] = {
+        "natural_frequencies_hz": building.natural_frequencies_hz.tolist(),
+        "story_stiffness_n_per_m": building.story_stiffness,
+        "story_damping_n_s_per_m": building.story_damping}
+    summary["controller"] = {"name": getattr(loop.controller, "name", "?"),
+                             "saturated_samples": int(loop.controller.saturated_samples),
+                             "force_clamped_samples":
+                                 int(getattr(loop.rig.actuator, "clamped_samples", 0))}
+    return RunResult(cfg, motion, factor, entire, H, summary)
