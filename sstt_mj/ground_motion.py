@@ -1,0 +1,507 @@
+"""Ground-motion records: readers, validation and the processing a shake table needs.
+
+A :class:`GroundMotion` is an immutable, uniformly sampled acceleration history in
+m/s^2 starting at t = 0.  Records come from PEER AT2 files (:func:`read_at2`), from
+whitespace-separated time/acceleration columns (:func:`read_two_column`), from CSV
+files (:func:`read_csv`), or from :func:`load_motion`, which picks the reader from
+the file extension.  Every malformed input raises :class:`GroundMotionError`, whose
+message names the file and, where it applies, the 1-based line number.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+from scipy import integrate, signal
+
+from sstt_mj import G
+
+__all__ = [
+    "GroundMotion",
+    "GroundMotionError",
+    "load_motion",
+    "read_at2",
+    "read_csv",
+    "read_two_column",
+]
+
+# Line 4 of a PEER AT2 file, NGA-West2 style ("NPTS=  18000, DT=   .0050 SEC,") and the
+# older NGA-West1 style ("4096    0.0100    NPTS, DT").  Both come from the README of the
+# shared record folder and handle every variant listed there.
+_AT2_NPTS_DT = re.compile(r"NPTS\s*=\s*(\d+)\s*,\s*DT\s*=\s*([0-9.Ee+-]+)", re.IGNORECASE)
+_AT2_OLD_NPTS_DT = re.compile(r"^\s*(\d+)\s+([0-9.Ee+-]+)\s+NPTS\s*,\s*DT", re.IGNORECASE)
+
+_ACCEL_UNITS = {"g": G, "m/s2": 1.0, "cm/s2": 1e-2, "mm/s2": 1e-3}
+"""Factor from each accepted acceleration unit to m/s^2."""
+_OTHER_UNITS = {"s", "m", "cm", "mm", "m/s", "cm/s", "mm/s"}
+"""Units a column header may name that are recognisably *not* acceleration."""
+
+
+class GroundMotionError(ValueError):
+    """A ground-motion file or record is malformed or unusable."""
+
+
+def _err(path: str | Path, message: str, line: int | None = None) -> GroundMotionError:
+    """Build an error whose message starts with the file name and the line number."""
+    where = Path(path).name if not str(path).startswith("embedded:") else str(path)
+    return GroundMotionError(f"{where}, line {line}: {message}" if line else f"{where}: {message}")
+
+
+def _unit_factor(units: str, path: str | Path) -> float:
+    """Return the factor from ``units`` to m/s^2, or raise for anything not acceleration."""
+    key = units.strip().lower().replace(" ", "").replace("^", "").replace("/s/s", "/s2")
+    key = {"gal": "cm/s2", "m/sec2": "m/s2", "cm/sec2": "cm/s2"}.get(key, key)
+    if key not in _ACCEL_UNITS:
+        raise _err(path, f"units {units!r} cannot be acceleration "
+                         f"(use one of {', '.join(_ACCEL_UNITS)})")
+    return _ACCEL_UNITS[key]
+
+
+@dataclass(frozen=True, eq=False)
+class GroundMotion:
+    """A uniformly sampled ground acceleration history, starting at t = 0.
+
+    Parameters
+    ----------
+    name : str
+        Short identifier (for files, the file stem).
+    dt : float
+        Time step in s; finite and > 0.
+    accel : numpy.ndarray
+        Ground acceleration in m/s^2, shape (npts,), npts >= 2, all finite.  Stored as a
+        read-only float64 copy.
+    source : str
+        File path the record was read from, or ``"embedded:..."``.
+    description : str, optional
+        Free text: event, station, component and any processing applied.
+    """
+
+    name: str
+    dt: float
+    accel: np.ndarray
+    source: str
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        try:
+            accel = np.array(self.accel, dtype=np.float64, copy=True)
+            dt = float(self.dt)
+        except (TypeError, ValueError) as exc:
+            raise _err(self.source, f"record {self.name!r}: {exc}") from None
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise _err(self.source, f"record {self.name!r}: dt = {dt!r} s must be finite and > 0")
+        if accel.ndim != 1 or accel.size < 2:
+            raise _err(self.source, f"record {self.name!r}: acceleration must be 1-D with at "
+                                    f"least 2 samples, got shape {accel.shape}")
+        if not np.all(np.isfinite(accel)):
+            bad = int(np.flatnonzero(~np.isfinite(accel))[0])
+            raise _err(self.source, f"record {self.name!r}: non-finite acceleration at sample {bad}")
+        accel.flags.writeable = False
+        object.__setattr__(self, "accel", accel)
+        object.__setattr__(self, "dt", dt)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, GroundMotion):
+            return NotImplemented
+        return (self.name, self.dt, self.source, self.description) == (
+            other.name, other.dt, other.source, other.description
+        ) and np.array_equal(self.accel, other.accel)
+
+    def __hash__(self) -> int:
+        return hash((self.name, self.dt, self.source, self.accel.tobytes()))
+
+    # --- accessors -------------------------------------------------------------------
+    @property
+    def npts(self) -> int:
+        """Number of samples."""
+        return int(self.accel.size)
+
+    @property
+    def duration(self) -> float:
+        """Time of the last sample, ``(npts - 1) * dt``, in s."""
+        return (self.npts - 1) * self.dt
+
+    @property
+    def time(self) -> np.ndarray:
+        """Sample times ``k * dt`` in s, shape (npts,)."""
+        return np.arange(self.npts) * self.dt
+
+    @property
+    def pga(self) -> float:
+        """Peak ground acceleration ``max |a|`` in m/s^2."""
+        return float(np.max(np.abs(self.accel)))
+
+    @property
+    def pga_g(self) -> float:
+        """Peak ground acceleration in g (``pga / G``)."""
+        return self.pga / G
+
+    # --- derived motions -------------------------------------------------------------
+    def _derived(self, note: str, **changes) -> GroundMotion:
+        desc = f"{self.description}; {note}" if self.description else note
+        return replace(self, description=desc, **changes)
+
+    def scaled(self, factor: float) -> GroundMotion:
+        """Return the record with every acceleration multiplied by ``factor`` (dimensionless)."""
+        factor = float(factor)
+        if not math.isfinite(factor):
+            raise _err(self.source, f"scale factor {factor!r} is not finite")
+        return self._derived(f"scaled x{factor:.6g}", accel=self.accel * factor)
+
+    def scaled_to_pga(self, pga_g: float) -> tuple[GroundMotion, float]:
+        """Scale the record so that its PGA equals ``pga_g``.
+
+        Parameters
+        ----------
+        pga_g : float
+            Target peak ground acceleration in g, > 0.
+
+        Returns
+        -------
+        motion : GroundMotion
+            The scaled record.
+        factor : float
+            The scale factor applied (dimensionless).
+        """
+        pga_g = float(pga_g)
+        if not (math.isfinite(pga_g) and pga_g > 0.0):
+            raise _err(self.source, f"target PGA {pga_g!r} g must be finite and > 0")
+        if self.pga == 0.0:
+            raise _err(self.source, f"record {self.name!r} is all zeros; it cannot be scaled to a PGA")
+        factor = pga_g * G / self.pga
+        return self.scaled(factor), factor
+
+    def resampled(self, dt: float) -> GroundMotion:
+        """Resample onto ``t = k * dt`` for ``k * dt <= duration`` by linear interpolation.
+
+        Linear interpolation is used on purpose: Newmark's method with a linear
+        acceleration assumption and :func:`scipy.signal.lsim` (first-order hold) both
+        treat the ground acceleration as piecewise linear between samples, so the
+        interpolated record is exactly the excitation they would integrate anyway.
+
+        Parameters
+        ----------
+        dt : float
+            New time step in s, finite and > 0.  If equal to ``self.dt``, ``self`` is
+            returned.
+        """
+        dt = float(dt)
+        if dt == self.dt:
+            return self
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise _err(self.source, f"resampling dt = {dt!r} s must be finite and > 0")
+        # The 1e-9 slack keeps the last sample when dt divides the duration up to rounding.
+        n = int(math.floor(self.duration / dt + 1e-9)) + 1
+        if n < 2:
+            raise _err(self.source, f"resampling dt = {dt} s exceeds the duration {self.duration} s")
+        t_new = np.minimum(np.arange(n) * dt, self.duration)
+        accel = np.interp(t_new, self.time, self.accel)
+        return self._derived(f"resampled to dt={dt:g} s", dt=dt, accel=accel)
+
+    def trimmed(self, t_end: float) -> GroundMotion:
+        """Keep the samples with ``k * dt <= t_end`` (s); at least two must remain."""
+        t_end = float(t_end)
+        if not math.isfinite(t_end):
+            raise _err(self.source, f"trim time {t_end!r} s is not finite")
+        n = min(self.npts, int(math.floor(t_end / self.dt + 1e-9)) + 1) if t_end >= 0 else 0
+        if n < 2:
+            raise _err(self.source, f"trimming at {t_end} s leaves fewer than 2 samples")
+        if n == self.npts:
+            return self
+        return self._derived(f"trimmed to {t_end:g} s", accel=self.accel[:n])
+
+    def baseline_corrected(self, order: int = 1) -> GroundMotion:
+        """Polynomial baseline correction of the velocity.
+
+        The velocity ``v`` is obtained by trapezoidal integration from rest; a polynomial
+        ``p(t)`` of degree ``order`` is fitted to ``v`` by least squares, and its time
+        derivative ``p'(t)`` is subtracted from the acceleration.  The corrected velocity
+        is then ``v - p(t) + p(0)``: it has no polynomial trend of degree 1 to ``order``
+        left (only the constant ``p(0)``, which no acceleration correction can remove
+        without an impulse at t = 0).  ``order = 0`` fits a constant, whose derivative is
+        zero, and so leaves the acceleration unchanged; ``order = 1`` removes a constant
+        acceleration offset (a linear velocity drift).
+
+        Parameters
+        ----------
+        order : int, optional
+            Degree of the velocity polynomial, 0 to 3.
+        """
+        if order not in (0, 1, 2, 3):
+            raise _err(self.source, f"baseline correction order {order!r} must be 0, 1, 2 or 3")
+        tau = self.time / self.duration  # dimensionless time in [0, 1], for conditioning
+        coef = np.polynomial.polynomial.polyfit(tau, self.velocity(), order)
+        trend = np.polynomial.polynomial.polyval(tau, np.polynomial.polynomial.polyder(coef))
+        accel = self.accel - trend / self.duration  # d/dt = (1/duration) d/dtau
+        return self._derived(f"baseline corrected (order {order})", accel=accel)
+
+    def highpassed(self, corner_hz: float, order: int = 4) -> GroundMotion:
+        """Zero-phase Butterworth high-pass filter (forward-backward, so the order doubles).
+
+        Parameters
+        ----------
+        corner_hz : float
+            Corner frequency in Hz, 0 < corner_hz < Nyquist (``0.5 / dt``).
+        order : int, optional
+            Butterworth order of one pass, >= 1.
+        """
+        nyquist = 0.5 / self.dt
+        corner_hz = float(corner_hz)
+        if not (math.isfinite(corner_hz) and 0.0 < corner_hz < nyquist):
+            raise _err(self.source, f"high-pass corner {corner_hz!r} Hz must be in (0, {nyquist:g}) Hz")
+        if not (isinstance(order, (int, np.integer)) and order >= 1):
+            raise _err(self.source, f"filter order {order!r} must be an integer >= 1")
+        sos = signal.butter(int(order), corner_hz, btype="highpass", fs=1.0 / self.dt, output="sos")
+        try:
+            accel = signal.sosfiltfilt(sos, self.accel)
+        except ValueError as exc:  # record shorter than the filter's padding
+            raise _err(self.source, f"cannot high-pass filter {self.name!r}: {exc}") from None
+        return self._derived(f"high-passed {corner_hz:g} Hz order {order}", accel=accel)
+
+    # --- integrals and table demand --------------------------------------------------
+    def velocity(self) -> np.ndarray:
+        """Ground velocity in m/s by trapezoidal integration from rest, shape (npts,)."""
+        return integrate.cumulative_trapezoid(self.accel, dx=self.dt, initial=0.0)
+
+    def displacement(self) -> np.ndarray:
+        """Ground displacement in m by trapezoidal integration of :meth:`velocity` from rest."""
+        return integrate.cumulative_trapezoid(self.velocity(), dx=self.dt, initial=0.0)
+
+    def table_demand(self) -> dict[str, float]:
+        """What a shake table must reproduce to play this record.
+
+        Returns
+        -------
+        dict
+            ``peak_accel_m_s2`` (m/s^2), ``peak_velocity_m_s`` (m/s),
+            ``peak_displacement_m`` (m) and ``displacement_range_m`` (max - min, m).
+        """
+        vel, disp = self.velocity(), self.displacement()
+        return {
+            "peak_accel_m_s2": self.pga,
+            "peak_velocity_m_s": float(np.max(np.abs(vel))),
+            "peak_displacement_m": float(np.max(np.abs(disp))),
+            "displacement_range_m": float(np.max(disp) - np.min(disp)),
+        }
+
+
+# --- readers -----------------------------------------------------------------------------
+def _read_lines(path: str | Path) -> list[str]:
+    """Return the lines of a text file (any line ending), or raise GroundMotionError."""
+    path = Path(path)
+    if not path.is_file():
+        raise _err(path, "file not found" if not path.exists() else "not a regular file")
+    try:
+        # Latin-1 maps every byte, so a stray non-ASCII byte is reported by the parser
+        # as a bad token on its line rather than as an opaque decode error.
+        return path.read_text(encoding="latin-1").splitlines()
+    except OSError as exc:
+        raise _err(path, f"cannot read file: {exc.strerror or exc}") from None
+
+
+def _to_float(token: str, path: Path, line: int) -> float:
+    """Parse one token; non-numeric and non-finite values are errors naming the line."""
+    try:
+        value = float(token)
+    except ValueError:
+        raise _err(path, f"non-numeric value {token!r}", line) from None
+    if not math.isfinite(value):
+        raise _err(path, f"non-finite value {token!r}", line)
+    return value
+
+
+def read_at2(path: str | Path) -> GroundMotion:
+    """Read a PEER NGA AT2 acceleration file (values in g) into m/s^2.
+
+    Line 1 is a title, line 2 event/date/station/component, line 3 must read
+    ``ACCELERATION ... UNITS OF G`` and line 4 gives NPTS and DT in either the
+    NGA-West2 style (``NPTS=  18000, DT=   .0050 SEC,``, with or without spaces,
+    trailing comma or filter information) or the NGA-West1 style
+    (``4096    0.0100    NPTS, DT``).  All tokens after line 4 are the samples.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The AT2 file.
+
+    Returns
+    -------
+    GroundMotion
+        Named after the file stem, with ``description`` from header line 2.
+    """
+    path = Path(path)
+    lines = _read_lines(path)
+    if len(lines) < 4:
+        raise _err(path, f"missing header line (an AT2 file has 4 header lines, this one has "
+                         f"{len(lines)} lines)", len(lines) + 1)
+    quantity = lines[2].upper()
+    if "VELOCITY" in quantity or "DISPLACEMENT" in quantity:
+        raise _err(path, f"header says {lines[2].strip()!r}: units that cannot be acceleration", 3)
+    if "ACCELERATION" not in quantity or not re.search(r"UNITS\s+OF\s+G\b", quantity):
+        raise _err(path, f"expected 'ACCELERATION ... IN UNITS OF G', found {lines[2].strip()!r}", 3)
+    match = _AT2_NPTS_DT.search(lines[3]) or _AT2_OLD_NPTS_DT.search(lines[3])
+    if match is None:
+        raise _err(path, f"NPTS and DT not found in {lines[3].strip()!r}", 4)
+    npts = int(match.group(1))
+    try:
+        dt = float(match.group(2))
+    except ValueError:
+        raise _err(path, f"DT value {match.group(2)!r} is not a number", 4) from None
+    if not (math.isfinite(dt) and dt > 0.0):
+        raise _err(path, f"DT = {dt!r} s must be finite and > 0", 4)
+
+    values: list[float] = []
+    last_line = 4
+    for lineno, text in enumerate(lines[4:], start=5):
+        tokens = text.split()
+        if not tokens:
+            continue
+        if len(values) + len(tokens) > npts:
+            raise _err(path, f"more values than NPTS = {npts} in the header (value "
+                             f"{npts + 1} is on this line)", lineno)
+        values.extend(_to_float(tok, path, lineno) for tok in tokens)
+        last_line = lineno
+    if len(values) < npts:
+        raise _err(path, f"truncated file: the header says NPTS = {npts} but only "
+                         f"{len(values)} values were read", last_line)
+    description = ", ".join(part.strip() for part in lines[1].split(",") if part.strip())
+    motion_g = np.asarray(values)
+    if motion_g.size < 2:
+        raise _err(path, f"NPTS = {npts}: a record needs at least 2 samples", 4)
+    return GroundMotion(path.stem, dt, motion_g * G, str(path), description)
+
+
+def _parse_columns(path: Path, sep: str | None) -> tuple[list[str] | None, np.ndarray, list[int]]:
+    """Parse a two-column numeric table; return (header names, rows (n, 2), line numbers).
+
+    ``sep=None`` splits on whitespace; otherwise on ``sep``.  ``#`` starts a comment.
+    Only with a separator may the first data row be a header of column names.
+    """
+    header, rows, linenos = None, [], []
+    for lineno, raw in enumerate(_read_lines(path), start=1):
+        text = raw.split("#", 1)[0].strip()
+        if not text:
+            continue
+        fields = text.split() if sep is None else [f.strip() for f in text.split(sep)]
+        if len(fields) != 2:
+            raise _err(path, f"expected 2 columns (time, acceleration), found {len(fields)}", lineno)
+        if sep is not None and header is None and not rows:
+            try:
+                float(fields[0]), float(fields[1])
+            except ValueError:
+                header = fields
+                continue
+        rows.append([_to_float(f, path, lineno) for f in fields])
+        linenos.append(lineno)
+    return header, np.array(rows, dtype=np.float64).reshape(-1, 2), linenos
+
+
+def _motion_from_columns(path: Path, rows: np.ndarray, linenos: list[int],
+                         units: str, kind: str) -> GroundMotion:
+    """Check the time column (strictly increasing, uniform) and build the motion."""
+    factor = _unit_factor(units, path)
+    if rows.shape[0] < 2:
+        raise _err(path, f"found {rows.shape[0]} data rows; a record needs at least 2")
+    t, steps = rows[:, 0], np.diff(rows[:, 0])
+    if np.any(steps <= 0.0):
+        k = int(np.flatnonzero(steps <= 0.0)[0])
+        raise _err(path, f"time {t[k + 1]!r} s is not greater than the previous {t[k]!r} s "
+                         f"(time must be strictly increasing)", linenos[k + 1])
+    dt = (t[-1] - t[0]) / (t.size - 1)
+    off = np.abs(steps - dt) > 1e-6 * dt
+    if np.any(off):
+        k = int(np.flatnonzero(off)[0])
+        raise _err(path, f"non-uniform time step {steps[k]!r} s (mean step {dt!r} s)", linenos[k + 1])
+    description = f"{kind} file, acceleration in {units}"
+    if t[0] != 0.0:
+        description += f", time origin moved from {t[0]:g} s to 0"
+    return GroundMotion(path.stem, float(dt), rows[:, 1] * factor, str(path), description)
+
+
+def read_two_column(path: str | Path, units: str = "g") -> GroundMotion:
+    """Read whitespace-separated time (s) and acceleration columns; ``#`` starts a comment.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The text file.
+    units : str, optional
+        Acceleration units: ``"g"``, ``"m/s2"``, ``"cm/s2"`` or ``"mm/s2"``.
+
+    Returns
+    -------
+    GroundMotion
+        Acceleration in m/s^2.  Time must be strictly increasing and uniform to a
+        relative tolerance of 1e-6 of dt; the first sample becomes t = 0.
+    """
+    path = Path(path)
+    _unit_factor(units, path)  # reject bad units before reading the file
+    _, rows, linenos = _parse_columns(path, None)
+    return _motion_from_columns(path, rows, linenos, units, "two-column")
+
+
+def _units_from_name(name: str) -> str | None:
+    """Units named in a column header: ``acc [m/s2]``, ``acc (g)`` or ``accel_g``."""
+    bracket = re.search(r"[\[(]\s*([^\])]+?)\s*[\])]", name)
+    if bracket:
+        return bracket.group(1)
+    suffix = name.rsplit("_", 1)[-1] if "_" in name else ""
+    key = suffix.strip().lower().replace("^", "")
+    return suffix.strip() if key in _ACCEL_UNITS or key in _OTHER_UNITS else None
+
+
+def read_csv(path: str | Path, units: str | None = None) -> GroundMotion:
+    """Read a comma-separated time (s), acceleration file with an optional header row.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The CSV file.  ``#`` starts a comment.
+    units : str or None, optional
+        Acceleration units (as in :func:`read_two_column`).  If None, the units named
+        in the acceleration column header (``accel_g``, ``acc [m/s2]``) are used, and
+        g when nothing says otherwise.
+
+    Returns
+    -------
+    GroundMotion
+        Acceleration in m/s^2.
+    """
+    path = Path(path)
+    if units is not None:
+        _unit_factor(units, path)
+    header, rows, linenos = _parse_columns(path, ",")
+    if units is None:
+        units = (_units_from_name(header[1]) if header else None) or "g"
+    return _motion_from_columns(path, rows, linenos, units, "CSV")
+
+
+def load_motion(path: str | Path, units: str | None = None) -> GroundMotion:
+    """Read a ground-motion file, choosing the reader from its extension.
+
+    ``.AT2`` (any case) goes to :func:`read_at2` (as do its velocity/displacement
+    sisters ``.VT2``/``.DT2``, which it rejects with a clear message), ``.csv`` to
+    :func:`read_csv`, anything else to :func:`read_two_column`.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file.
+    units : str or None, optional
+        Acceleration units for column files (default g); AT2 files are always in g.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise _err(path, "file not found")
+    suffix = path.suffix.lower()
+    if suffix in (".at2", ".vt2", ".dt2"):
+        if units is not None and _unit_factor(units, path) != G:
+            raise _err(path, f"AT2 files are in g; units={units!r} does not apply")
+        return read_at2(path)
+    if suffix == ".csv":
+        return read_csv(path, units)
+    return read_two_column(path, "g" if units is None else units)
