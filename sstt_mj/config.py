@@ -136,13 +136,41 @@ class CmsConfig:
 @dataclass(frozen=True)
 class RigConfig:
     kind: str = "twin"
-    """"twin": the numerical experimental substructure (the paper's method)."""
+    """"twin": the numerical experimental substructure (the paper's method);
+    "mujoco": the MuJoCo virtual rig (assets/mjcf)."""
+    table: str = "ideal"
+    """MuJoCo rig table drive: "ideal" (acceleration = ground motion) or "servo"."""
+    servo_bandwidth_hz: float = 10.0
+    """Closed-loop bandwidth of the servo table's displacement controller [Hz]."""
+    servo_damping_ratio: float = 0.7
+    table_mass_kg: float = 500.0
+    """Moving mass of the shake table platen [kg] (servo mode)."""
+    end_stops: bool = True
+    """Simulate the actuator's end stops at +-stroke; false lets the stroke run free
+    (the run still reports the demand against the real stroke)."""
+    stop_stiffness_n_per_m: float = 5.0e7
+    """Stiffness of an end stop's contact [N/m]."""
+    stop_damping_ratio: float = 0.2
+    noise_seed: int = 0
+    accel_noise_rms_m_s2: float = 0.0
+    force_noise_rms_n: float = 0.0
+    displacement_noise_rms_m: float = 0.0
 
     def validate(self) -> None:
-        _check(self.kind in RIG_KINDS, "rig.kind", f"must be one of {RIG_KINDS}")
+        w = "rig"
+        _check(self.kind in RIG_KINDS, f"{w}.kind", f"must be one of {RIG_KINDS}")
+        _check(self.table in ("ideal", "servo"), f"{w}.table", "must be 'ideal' or 'servo'")
+        for name in ("servo_bandwidth_hz", "servo_damping_ratio", "table_mass_kg",
+                     "stop_stiffness_n_per_m"):
+            _check(getattr(self, name) > 0, f"{w}.{name}", "must be > 0")
+        for name in ("stop_damping_ratio", "accel_noise_rms_m_s2", "force_noise_rms_n",
+                     "displacement_noise_rms_m"):
+            _check(getattr(self, name) >= 0, f"{w}.{name}", "must be >= 0")
+        _check(not (self.kind == "twin" and self.table != "ideal"), f"{w}.table",
+               "the numerical twin has an ideal table only; use kind = 'mujoco' for 'servo'")
 
 
-RIG_KINDS = ("twin",)
+RIG_KINDS = ("twin", "mujoco")
 
 
 @dataclass(frozen=True)

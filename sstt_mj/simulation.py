@@ -80,8 +80,13 @@ def build_loop(cfg: RunConfig, building: ShearBuilding) -> CouplingLoop:
                                          rate, itf.discretization)
         controller = ForceController(filt, itf.command_limit_v or None,
                                      name=f"paper Eqn 3.2 ({itf.controller_reading})")
-    rig = NumericalTwin(exp_sub, actuator, it.dt_s, it.substeps, cfg.cms.mass_kg,
-                        it.gamma, it.beta)
+    if cfg.rig.kind == "mujoco":
+        from .mujoco_rig import MuJoCoRig
+
+        rig = MuJoCoRig(cfg, building, actuator)
+    else:
+        rig = NumericalTwin(exp_sub, actuator, it.dt_s, it.substeps, cfg.cms.mass_kg,
+                            it.gamma, it.beta)
     comp = ComputationalSubstructure(comp_sub, it.dt_s, it.gamma, it.beta)
     return CouplingLoop(rig, controller, comp, it.substeps, itf.delay_steps)
 
