@@ -1,0 +1,35 @@
+# sstt_mj: two commands on a fresh clone.
+#   make demo   create .venv if missing, install, run the paper case on the embedded motion
+#   make test   create .venv if missing, install, run the test suite
+PYTHON ?= python3
+VENV   ?= .venv
+BIN     = $(VENV)/bin
+STAMP   = $(VENV)/.installed
+
+.PHONY: demo test test-all bench readme-numbers clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+
+$(STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e ".[test]"
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/sstt run --out runs/demo
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q -m "not slow"
+
+test-all: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+bench: $(STAMP)
+	$(BIN)/python bench/bench_backbone.py
+
+readme-numbers: $(STAMP)
+	$(BIN)/python bench/readme_numbers.py --write README.md
+
+clean:
+	rm -rf runs dist build
