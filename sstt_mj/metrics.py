@@ -5,7 +5,8 @@
 * Interface-force tracking, after the RTHS benchmark (Silva et al. 2020):
 
   - ``J1``: time delay [ms] of the achieved force behind the reference, the lag that
-    maximises their cross-correlation (refined by a parabola through the peak);
+    maximises their cross-correlation within +-200 ms (refined by a parabola through the
+    peak; NaN when the maximum sits on the edge of that window, i.e. no real delay);
   - ``J2``: normalised RMS tracking error ``sqrt(sum (f - r)^2 / sum r^2)`` [%];
   - ``J3``: peak tracking error ``max|f - r| / max|r|`` [%].
 
@@ -47,6 +48,8 @@ def delay_ms(reference: np.ndarray, achieved: np.ndarray, dt: float,
     keep = np.abs(lags) <= int(round(max_lag_s / dt))
     xc, lags = xc[keep], lags[keep]
     k = int(np.argmax(xc))
+    if k in (0, len(xc) - 1):
+        return float("nan")  # no correlation peak inside the window: no meaningful delay
     shift = 0.0
     if 0 < k < len(xc) - 1:
         y0, y1, y2 = xc[k - 1], xc[k], xc[k + 1]
