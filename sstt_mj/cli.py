@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from .config import ConfigError, RunConfig
+from .coupling import UnstableRunError
 from .ground_motion import GroundMotionError
 
 
@@ -104,6 +105,9 @@ def main(argv=None) -> int:
     except (ConfigError, GroundMotionError) as exc:
         print(f"sstt: error: {exc}", file=sys.stderr)
         return 2
+    except UnstableRunError as exc:
+        print(f"sstt: {exc}", file=sys.stderr)
+        return 3
 
 
 if __name__ == "__main__":

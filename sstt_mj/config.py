@@ -82,9 +82,12 @@ class IntegrationConfig:
     beta: float = 1.0 / 6.0
     substeps: int = 4
     """Physics/controller samples per structural step (4 gives 4 kHz at dt = 1 ms)."""
+    divergence_limit_m: float = 10.0
+    """A floor displacement beyond this stops the run as unstable."""
 
     def validate(self) -> None:
         w = "integration"
+        _check(self.divergence_limit_m > 0, f"{w}.divergence_limit_m", "must be > 0")
         _check(0 < self.dt_s <= 0.1, f"{w}.dt_s", f"must be in (0, 0.1] s, got {self.dt_s}")
         _check(self.gamma >= 0.5, f"{w}.gamma", "must be >= 1/2")
         _check(self.beta >= 0, f"{w}.beta", "must be >= 0")

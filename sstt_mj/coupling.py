@@ -24,6 +24,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+class UnstableRunError(RuntimeError):
+    """The coupled response diverged; ``time_s`` is when it was detected."""
+
+    def __init__(self, time_s: float, detail: str):
+        super().__init__(f"unstable: the response diverged at t = {time_s:.3f} s ({detail})")
+        self.time_s, self.detail = time_s, detail
+
+
 @dataclass
 class Histories:
     """Time histories of a substructured run, at the structural rate unless named ``_fast``.
@@ -69,9 +77,15 @@ class CouplingLoop:
         Physics samples per structural step.
     delay_steps : {0, 1}
         Lag of the base shear (1 in the paper).
+    divergence_limit_m : float
+        A floor displacement beyond this (or a non-finite value) stops the run with
+        :class:`UnstableRunError`; checked every ``CHECK_EVERY`` structural steps.
     """
 
-    def __init__(self, rig, controller, computational, substeps: int, delay_steps: int = 1):
+    CHECK_EVERY = 100
+
+    def __init__(self, rig, controller, computational, substeps: int, delay_steps: int = 1,
+                 divergence_limit_m: float = 10.0):
         if delay_steps not in (0, 1):
             raise ValueError(f"delay_steps must be 0 or 1, got {delay_steps!r}")
         if delay_steps == 0 and not hasattr(rig, "affine_separation_accel"):
@@ -79,6 +93,7 @@ class CouplingLoop:
                              "interface (the numerical twin)")
         self.rig, self.controller, self.comp = rig, controller, computational
         self.substeps, self.delay_steps = int(substeps), delay_steps
+        self.divergence_limit_m = float(divergence_limit_m)
 
     def run(self, ground_accel_fast: np.ndarray, dt: float, progress=None) -> Histories:
         """Run over a ground motion sampled at the physics rate.
@@ -105,6 +120,7 @@ class CouplingLoop:
 
         rig.reset(ag_fast[0])
         ctrl.reset()
+        self._clamped_at_check = 0
         self._record(H, 0, comp.reset(rig.sample()[2][-1]), 0.0, 0.0)
         exact = self.delay_steps == 0
         ref_fast, force_fast, cmd_fast = H.reference_fast, H.force_fast, H.command_fast
@@ -133,11 +149,29 @@ class CouplingLoop:
             a_gc = rig.sample()[2][-1]
             shear = comp.step(a_gc)
             self._record(H, n + 1, shear, r, u)
-            if progress is not None and (n + 1) % 1000 == 0:
-                progress(n + 1)
+            if (n + 1) % self.CHECK_EVERY == 0:
+                self._check(H, n + 1)
+                if progress is not None and (n + 1) % 1000 == 0:
+                    progress(n + 1)
         if progress is not None:
             progress(N)
         return H
+
+    def _check(self, H: Histories, n: int) -> None:
+        """Stop a diverging run: floors beyond the limit, non-finite values, or an actuator
+        held at its force capacity for most of the last check window (a saturated limit
+        cycle of an unstable force loop, which the clamp keeps bounded)."""
+        peak = float(np.max(np.abs(H.u[n])))
+        if not (peak <= self.divergence_limit_m) or not np.isfinite(H.achieved_force[n]):
+            raise UnstableRunError(float(H.t[n]), f"peak floor displacement {peak:.3g} m, "
+                                   f"limit {self.divergence_limit_m:g} m")
+        clamped = getattr(getattr(self.rig, "actuator", None), "clamped_samples", 0)
+        window = self.CHECK_EVERY * self.substeps
+        if clamped - self._clamped_at_check > window // 2:
+            raise UnstableRunError(float(H.t[n]), "the actuator sat at its force capacity "
+                                   f"for {clamped - self._clamped_at_check} of the last "
+                                   f"{window} samples")
+        self._clamped_at_check = clamped
 
     def _record(self, H: Histories, n: int, shear: float, reference: float, command: float):
         u, v, a, table_accel, force, stroke = self.rig.sample()

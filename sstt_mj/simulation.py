@@ -88,7 +88,8 @@ def build_loop(cfg: RunConfig, building: ShearBuilding) -> CouplingLoop:
         rig = NumericalTwin(exp_sub, actuator, it.dt_s, it.substeps, cfg.cms.mass_kg,
                             it.gamma, it.beta)
     comp = ComputationalSubstructure(comp_sub, it.dt_s, it.gamma, it.beta)
-    return CouplingLoop(rig, controller, comp, it.substeps, itf.delay_steps)
+    return CouplingLoop(rig, controller, comp, it.substeps, itf.delay_steps,
+                        it.divergence_limit_m)
 
 
 def run(cfg: RunConfig, progress=None) -> RunResult:

@@ -106,3 +106,16 @@ def test_twin_compatibility_errors():
 def test_no_lag_needs_the_ideal_interface():
     with pytest.raises(ValueError, match="needs model = 'ideal'"):
         RunConfig().replace(interface={"model": "cms", "delay_steps": 0})
+
+
+def test_a_diverging_run_stops_early_with_a_clear_status():
+    """A controller with ten times the paper's gain destabilises the force loop (gain
+    margin 12.5 dB, i.e. x4.2): the run must stop with UnstableRunError, long before the end,
+    instead of filling the histories with overflow."""
+    from sstt_mj.coupling import UnstableRunError
+    cfg = RunConfig().replace(motion={"duration_s": 20.0}, interface={
+        "controller_den": [0.1, 34.4, 5.3394e3, 7.956e4, 0.0]})
+    with pytest.raises(UnstableRunError) as exc:
+        simulation.run(cfg)
+    assert 0 < exc.value.time_s < 20.0
+    assert "diverged" in str(exc.value)
