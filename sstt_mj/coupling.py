@@ -77,6 +77,11 @@ class CouplingLoop:
         Physics samples per structural step.
     delay_steps : {0, 1}
         Lag of the base shear (1 in the paper).
+    compensator : object or None
+        Delay/lag compensation of the interface force: ``reset()`` and
+        ``step(base_shear, achieved_force) -> reference`` called once per structural step
+        with ``R_{i+1}(t_n)`` and ``f_m(t_n)``; it returns the reference to hold over the
+        next step. ``None`` sends the base shear itself (the paper's method).
     divergence_limit_m : float
         A floor displacement beyond this (or a non-finite value) stops the run with
         :class:`UnstableRunError`; checked every ``CHECK_EVERY`` structural steps.
@@ -85,7 +90,7 @@ class CouplingLoop:
     CHECK_EVERY = 100
 
     def __init__(self, rig, controller, computational, substeps: int, delay_steps: int = 1,
-                 divergence_limit_m: float = 10.0):
+                 divergence_limit_m: float = 10.0, compensator=None):
         if delay_steps not in (0, 1):
             raise ValueError(f"delay_steps must be 0 or 1, got {delay_steps!r}")
         if delay_steps == 0 and not hasattr(rig, "affine_separation_accel"):
@@ -94,6 +99,9 @@ class CouplingLoop:
         self.rig, self.controller, self.comp = rig, controller, computational
         self.substeps, self.delay_steps = int(substeps), delay_steps
         self.divergence_limit_m = float(divergence_limit_m)
+        if compensator is not None and delay_steps == 0:
+            raise ValueError("a compensator makes no sense with exact (no-lag) coupling")
+        self.compensator = compensator
 
     def run(self, ground_accel_fast: np.ndarray, dt: float, progress=None) -> Histories:
         """Run over a ground motion sampled at the physics rate.
@@ -121,11 +129,16 @@ class CouplingLoop:
         rig.reset(ag_fast[0])
         ctrl.reset()
         self._clamped_at_check = 0
+        compensator = self.compensator
+        if compensator is not None:
+            compensator.reset()
         self._record(H, 0, comp.reset(rig.sample()[2][-1]), 0.0, 0.0)
         exact = self.delay_steps == 0
         ref_fast, force_fast, cmd_fast = H.reference_fast, H.force_fast, H.command_fast
         for n in range(N):
             r = H.base_shear[n]
+            if compensator is not None:
+                r = compensator.step(r, H.achieved_force[n])
             k0 = n * S
             if exact:
                 a_t = ag_fast[k0 + S]

@@ -2,7 +2,9 @@
 
 * Eqn 4.1 of the paper, for every floor and for displacement, velocity and absolute
   acceleration: ``E_RMS = sqrt(mean((phi_E - phi_S)^2)) / max|phi_E|``, in percent.
-* Interface-force tracking, after the RTHS benchmark (Silva et al. 2020):
+* Interface-force tracking, after the RTHS benchmark (Silva et al. 2020), of the achieved
+  force ``f`` against the desired one ``r``, the computational base shear at the same
+  instant (so the method's one-step lag counts, and a compensator's lead shows):
 
   - ``J1``: time delay [ms] of the achieved force behind the reference, the lag that
     maximises their cross-correlation within +-200 ms (refined by a parabola through the
@@ -91,7 +93,8 @@ def summarize(entire, H, dt: float, stroke_limit_m: float) -> dict:
     beyond = np.abs(H.stroke) >= stroke_limit_m
     return {
         "rms_error_percent": rms,
-        "interface_force": tracking(H.reference_force[1:], H.achieved_force[1:], dt),
+        "interface_force": tracking(H.base_shear[1:], H.achieved_force[1:], dt),
+        "controller_tracking": tracking(H.reference_force[1:], H.achieved_force[1:], dt),
         "compatibility_percent": {
             "experimental_acceleration": compatibility_percent(H.ground_accel, H.table_accel),
             "computational_acceleration": compatibility_percent(

@@ -23,14 +23,14 @@ def interface_force(result, path: Path) -> Path:
     H = result.histories
     fig, (ax, ax2) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True,
                                   gridspec_kw={"height_ratios": [3, 1]})
-    ax.plot(H.t, H.reference_force, lw=0.9, label="reference (base shear, sent)")
-    ax.plot(H.t, H.achieved_force, lw=0.9, ls="--", label="achieved (load cell)")
+    ax.plot(H.t, H.base_shear, lw=0.9, label="desired: computational base shear $R_{i+1}$")
+    ax.plot(H.t, H.achieved_force, lw=0.9, ls="--", label="achieved $f_m$ (load cell)")
     ax.set_ylabel("interface force [N]")
     j = result.summary["interface_force"]
     ax.set_title(f"Interface force: J1 = {j['J1_ms']:.1f} ms, J2 = {j['J2_percent']:.1f} %, "
                  f"J3 = {j['J3_percent']:.1f} %")
     ax.legend(loc="upper right")
-    ax2.plot(H.t, H.achieved_force - H.reference_force, lw=0.7, color="C3")
+    ax2.plot(H.t, H.achieved_force - H.base_shear, lw=0.7, color="C3")
     ax2.set_ylabel("error [N]")
     ax2.set_xlabel("time [s]")
     return _save(fig, path)
