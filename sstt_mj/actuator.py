@@ -14,20 +14,49 @@ from controllers.paper import FORCE_CAPACITY_N, plant_tf
 from controllers.runtime import StateSpaceFilter
 
 
+class CommandDelay:
+    """A pure delay of ``samples`` physics samples on the valve command (ring buffer)."""
+
+    def __init__(self, samples: int):
+        if samples < 0:
+            raise ValueError(f"delay must be >= 0 samples, got {samples}")
+        self.buf = np.zeros(max(int(samples), 1))
+        self.samples, self.k = int(samples), 0
+
+    def reset(self) -> None:
+        self.buf[:] = 0.0
+        self.k = 0
+
+    def __call__(self, command: float) -> float:
+        if self.samples == 0:
+            return command
+        out = self.buf[self.k]
+        self.buf[self.k] = command
+        self.k = (self.k + 1) % self.samples
+        return float(out)
+
+
 class IdealActuator:
     """A perfect force source: the interface force is the command, at once."""
 
     name = "ideal"
 
-    def __init__(self, force_capacity: float | None = None):
+    def __init__(self, force_capacity: float | None = None, delay_samples: int = 0):
         self.force_capacity = force_capacity
+        self.delay = CommandDelay(delay_samples)
         self.force = 0.0
+        self.clamped_samples = 0
 
     def reset(self) -> None:
         self.force = 0.0
+        self.delay.reset()
+        self.clamped_samples = 0
 
     def step(self, command: float) -> float:
-        self.force = _clamp(command, self.force_capacity)
+        raw = self.delay(command)
+        self.force = _clamp(raw, self.force_capacity)
+        if self.force != raw:
+            self.clamped_samples += 1
         return self.force
 
 
@@ -45,28 +74,32 @@ class IdentifiedActuator:
         Clamp [N] (24.5 kN for the 911D); ``None`` for none.
     plant : python-control LTI, optional
         Another identified plant (e.g. from `sstt identify`).
+    delay_samples : int
+        Extra pure delay of the command in physics samples (a plant mismatch).
     """
 
     name = "identified"
 
     def __init__(self, rate_hz: float, force_capacity: float | None = FORCE_CAPACITY_N,
-                 plant=None):
+                 plant=None, delay_samples: int = 0):
         self.filt = StateSpaceFilter.from_lti(plant_tf() if plant is None else plant,
                                               rate_hz, method="zoh")
         if abs(self.filt.D) > 0:
             raise ValueError("the actuator model must be strictly proper")
         self.force_capacity = force_capacity
+        self.delay = CommandDelay(delay_samples)
         self.force = 0.0
         self.clamped_samples = 0
 
     def reset(self) -> None:
         self.filt.reset()
+        self.delay.reset()
         self.force = 0.0
         self.clamped_samples = 0
 
     def step(self, command: float) -> float:
         """Advance one physics sample under ``command``; returns the force at its end."""
-        self.filt.step(command)
+        self.filt.step(self.delay(command))
         raw = float(self.filt.C @ self.filt.x)
         self.force = _clamp(raw, self.force_capacity)
         if self.force != raw:

@@ -108,6 +108,9 @@ class InterfaceConfig:
     discretization: str = "tustin"
     command_limit_v: float = 0.0
     """Valve command clamp [V]; 0 for none."""
+    added_delay_s: float = 0.0
+    """Extra pure delay of the valve command [s] (a plant mismatch: DAQ, network or valve
+    latency), rounded to whole physics samples; 0 for none."""
 
     def validate(self) -> None:
         w = "interface"
@@ -121,8 +124,36 @@ class InterfaceConfig:
         _check(self.discretization in ("tustin", "zoh"), f"{w}.discretization",
                "must be 'tustin' or 'zoh'")
         _check(self.command_limit_v >= 0, f"{w}.command_limit_v", "must be >= 0")
+        _check(0 <= self.added_delay_s <= 1.0, f"{w}.added_delay_s", "must be in [0, 1] s")
         _check(all(math.isfinite(c) for c in self.controller_den), f"{w}.controller_den",
                "coefficients must be finite")
+
+
+COMPENSATORS = ("none", "polynomial", "feedforward", "adaptive")
+
+
+@dataclass(frozen=True)
+class CompensatorConfig:
+    kind: str = "none"
+    """Delay/lag compensation of the interface force: "none" (the paper), "polynomial"
+    (extrapolation of the reference, Horiuchi et al. 1999), "feedforward" (approximate
+    inverse of the closed loop with a roll-off) or "adaptive" (tunes itself in the run)."""
+    order: int = 2
+    """Polynomial order of the extrapolation."""
+    delay_s: float = 0.0
+    """Delay the compensator assumes [s]; 0 lets it take the closed loop's own estimate."""
+    rolloff_hz: float = 30.0
+    """Corner of the roll-off filter that keeps the feedforward inverse proper [Hz]."""
+    forgetting: float = 0.999
+    """Forgetting factor of the adaptive compensator's recursive least squares."""
+
+    def validate(self) -> None:
+        w = "compensator"
+        _check(self.kind in COMPENSATORS, f"{w}.kind", f"must be one of {COMPENSATORS}")
+        _check(0 <= self.order <= 4, f"{w}.order", "must be 0..4")
+        _check(0 <= self.delay_s <= 0.5, f"{w}.delay_s", "must be in [0, 0.5] s")
+        _check(self.rolloff_hz > 0, f"{w}.rolloff_hz", "must be > 0")
+        _check(0.9 <= self.forgetting <= 1.0, f"{w}.forgetting", "must be in [0.9, 1]")
 
 
 @dataclass(frozen=True)
@@ -182,6 +213,7 @@ class RunConfig:
     motion: MotionConfig = field(default_factory=MotionConfig)
     integration: IntegrationConfig = field(default_factory=IntegrationConfig)
     interface: InterfaceConfig = field(default_factory=InterfaceConfig)
+    compensator: CompensatorConfig = field(default_factory=CompensatorConfig)
     cms: CmsConfig = field(default_factory=CmsConfig)
     rig: RigConfig = field(default_factory=RigConfig)
 
@@ -243,6 +275,7 @@ class RunConfig:
 
 _SECTIONS = {"structure": StructureConfig, "motion": MotionConfig,
              "integration": IntegrationConfig, "interface": InterfaceConfig,
+             "compensator": CompensatorConfig,
              "cms": CmsConfig, "rig": RigConfig}
 
 

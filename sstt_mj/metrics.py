@@ -40,24 +40,34 @@ def rms_error_percent(entire: np.ndarray, sub: np.ndarray) -> np.ndarray:
 
 def delay_ms(reference: np.ndarray, achieved: np.ndarray, dt: float,
              max_lag_s: float = 0.2) -> float:
-    """J1: delay of ``achieved`` behind ``reference`` by cross-correlation [ms]."""
-    r = np.asarray(reference, float) - np.mean(reference)
-    a = np.asarray(achieved, float) - np.mean(achieved)
-    if not np.any(r) or not np.any(a):
+    """J1: delay of ``achieved`` behind ``reference`` by cross-correlation [ms].
+
+    The achieved signal without ``max_lag_s`` at either end is correlated with the
+    reference shifted by every lag within +-``max_lag_s``, each lag over the same samples and
+    normalised by the energy of the shifted reference (so that a record cut off mid-motion
+    biases nothing), and the peak is refined by a parabola through its neighbours. NaN when
+    the peak sits on the edge of the window (no real delay) or a signal is all zero.
+    """
+    r = np.asarray(reference, float)
+    a = np.asarray(achieved, float)
+    m = min(int(round(max_lag_s / dt)), (len(a) - 3) // 3)
+    if m < 1 or not np.any(r) or not np.any(a):
         return float("nan")
-    xc = scipy.signal.correlate(a, r, mode="full", method="fft")
-    lags = scipy.signal.correlation_lags(len(a), len(r), mode="full")
-    keep = np.abs(lags) <= int(round(max_lag_s / dt))
-    xc, lags = xc[keep], lags[keep]
+    core = a[m: len(a) - m]
+    # c[j] = sum_i r[i + j] core[i]: reference shifted by lag k = m - j
+    c = scipy.signal.correlate(r, core, mode="valid", method="fft")
+    energy = np.cumsum(np.concatenate([[0.0], r**2]))
+    L = len(core)
+    norm = np.sqrt(energy[L:L + len(c)] - energy[:len(c)])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xc = np.where(norm > 0, c / norm, -np.inf)[::-1]    # index = lag + m
     k = int(np.argmax(xc))
-    if k in (0, len(xc) - 1):
-        return float("nan")  # no correlation peak inside the window: no meaningful delay
-    shift = 0.0
-    if 0 < k < len(xc) - 1:
-        y0, y1, y2 = xc[k - 1], xc[k], xc[k + 1]
-        den = y0 - 2 * y1 + y2
-        shift = 0.5 * (y0 - y2) / den if den != 0 else 0.0
-    return float((lags[k] + shift) * dt * 1e3)
+    if k in (0, len(xc) - 1) or not np.isfinite(xc[k - 1]) or not np.isfinite(xc[k + 1]):
+        return float("nan")
+    y0, y1, y2 = xc[k - 1], xc[k], xc[k + 1]
+    den = y0 - 2 * y1 + y2
+    shift = 0.5 * (y0 - y2) / den if den != 0 else 0.0
+    return float((k - m + shift) * dt * 1e3)
 
 
 def tracking(reference: np.ndarray, achieved: np.ndarray, dt: float) -> dict[str, float]:

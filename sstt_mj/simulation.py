@@ -71,10 +71,11 @@ def build_loop(cfg: RunConfig, building: ShearBuilding) -> CouplingLoop:
     it, itf = cfg.integration, cfg.interface
     exp_sub, comp_sub = building.split(cfg.structure.split_floor)
     rate = it.substeps / it.dt_s
+    delay = int(round(itf.added_delay_s * rate))
     if itf.model == "ideal":
-        actuator, controller = IdealActuator(), PassThrough()
+        actuator, controller = IdealActuator(delay_samples=delay), PassThrough()
     else:
-        actuator = IdentifiedActuator(rate, cfg.cms.force_capacity_n)
+        actuator = IdentifiedActuator(rate, cfg.cms.force_capacity_n, delay_samples=delay)
         den = itf.controller_den or None
         filt = StateSpaceFilter.from_lti(controller_tf(itf.controller_reading, den=den),
                                          rate, itf.discretization)

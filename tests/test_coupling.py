@@ -119,3 +119,14 @@ def test_a_diverging_run_stops_early_with_a_clear_status():
         simulation.run(cfg)
     assert 0 < exc.value.time_s < 20.0
     assert "diverged" in str(exc.value)
+
+
+def test_added_delay_shows_in_J1():
+    """An added command delay of 5 ms on the ideal interface moves J1 (delay of the achieved
+    force behind the base shear) from the method's 1 ms to 1 + 5 = 6 ms; the cross-
+    correlation peak is refined to well under a sample, so 0.1 ms."""
+    s0 = run(model="ideal").summary["interface_force"]["J1_ms"]
+    cfg = RunConfig().replace(motion=SHORT, interface={"model": "ideal", "added_delay_s": 0.005})
+    s5 = simulation.run(cfg).summary["interface_force"]["J1_ms"]
+    assert s0 == pytest.approx(1.0, abs=0.1)
+    assert s5 == pytest.approx(6.0, abs=0.1)

@@ -1,0 +1,420 @@
+"""The MuJoCo virtual rig: shake table, experimental floors and controlled mass in MuJoCo.
+
+:func:`build_model` loads ``assets/mjcf/rig.xml`` (the paper case) and edits it with the
+MjSpec API to match a :class:`~sstt_mj.config.RunConfig`; :class:`MuJoCoRig` runs it behind
+the rig interface of :mod:`sstt_mj.experimental` (the same as :class:`NumericalTwin`).
+
+Integration (see ``assets/mjcf/README.md``, "Integrator")
+    Semi-implicit Euler (``integrator="Euler"`` with ``eulerdamp`` disabled) at
+    ``dt / substeps``: ``v1 = v0 + h a0``, ``q1 = q0 + h v1`` with ``a0 = M^-1 f(q0, v0, u)``.
+    Nothing is implicit, so ``data.qacc``, every accelerometer and the acceleration that
+    actually moves the bodies, ``(v1 - v0) / h``, are one and the same number.
+
+Sampling
+    A physics sample ``k -> k+1`` applies the actuator force of the end of the sample
+    (``actuator.step(command)``, as in the twin) and drives the table to ``a(t_{k+1})``.
+    After it, position sensors (LVDTs) show the state at ``t_{k+1}`` and the accelerometers
+    and the load cell show the acceleration and force of the sample that led there.
+
+Ideal table
+    Before each step the table force is solved from the equations of motion: the table's
+    acceleration is affine in its own force, ``a_t = r . (qfrc_passive - qfrc_bias
+    + qfrc_piston) + r_t F_t`` with ``r = M^-1 e_table`` (``M`` is constant for a chain of
+    parallel slides, factorised once). The piston's forces, including an end stop's
+    constraint force, act between the mass and the top floor and never reach the table
+    (``r_piston = 0``), so the result is exact: the table acceleration equals the command
+    to round-off (tested to 1e-6 relative; measured ~1e-13).
+
+Servo table
+    A platen of ``rig.table_mass_kg`` driven by a displacement loop tuned for the rigid
+    moving mass ``m_c`` (platen + floors + controlled mass)::
+
+        F_t = m_c [omega^2 (x_g - x_t,measured) - 2 zeta omega v_t]
+
+    which on a rigid payload is the second-order closed loop
+    ``x_t / x_g = omega^2 / (s^2 + 2 zeta omega s + omega^2)`` with ``omega = 2 pi
+    servo_bandwidth_hz`` and ``zeta = servo_damping_ratio`` (for zeta = 1/sqrt(2) the
+    -3 dB bandwidth is ``servo_bandwidth_hz``). ``x_g`` is the ground displacement
+    integrated in the rig from the commanded acceleration (same Euler rule, so it is the
+    ideal table's trajectory). The flexible specimen pushes back on the platen
+    (control-structure interaction); the table acceleration then differs from the ground
+    motion and the experimental acceleration compatibility error becomes visible.
+
+Sign of the interface force (METHOD.md, :mod:`sstt_mj.actuator`)
+    ``actuator.force`` is ``f_m``, the force on the separation floor; the motor
+    ``actuator_force`` on joint ``piston`` gets ``F = -f_m``, which pushes the mass with
+    ``+F`` and the floor with ``-F = f_m``. The load cell reports ``-F`` (= ``f_m``).
+"""
+
+from __future__ import annotations
+
+import re
+
+import mujoco
+import numpy as np
+
+from .assets import mjcf_dir
+from .structure import ShearBuilding
+
+RIG_XML = "rig.xml"
+STOP_IMPEDANCE = 1.0e-3
+"""solimp ``dmin = dmax`` of the end stops. A small impedance makes MuJoCo's soft limit
+a plain spring-damper: the constrained acceleration is ``(1 - d) a0 - k r - b v`` with
+``(k, b) = -solref`` (direct mode), so the stop is ``K = m_eff k``, ``C = m_eff b`` to
+within ``d`` = 0.1 % (README, "End stops")."""
+_MOVED = "__moved"
+
+
+# ---- the model ----------------------------------------------------------------------------
+def stop_solref(stiffness: float, damping_ratio: float, effective_mass: float):
+    """Direct-mode ``solref`` ``(-K / m_eff, -2 zeta sqrt(K / m_eff))`` of an end stop.
+
+    Parameters
+    ----------
+    stiffness : float
+        Contact stiffness of the stop ``K`` [N/m].
+    damping_ratio : float
+        Damping ratio of the stop's contact [-], ``C = 2 zeta sqrt(K m_eff)``.
+    effective_mass : float
+        ``m_eff = 1 / (1/m_a + 1/m_i)`` [kg], the reduced mass of the controlled mass and
+        the top floor: the mass the stop sees (the story springs do not act within the
+        few milliseconds of an impact). MuJoCo's constraint acceleration is per unit of it.
+    """
+    w2 = stiffness / effective_mass
+    return [-w2, -2.0 * damping_ratio * np.sqrt(w2)]
+
+
+def build_spec(cfg, building: ShearBuilding) -> mujoco.MjSpec:
+    """``rig.xml`` edited with MjSpec to match ``cfg`` and ``building`` (not compiled)."""
+    n = int(cfg.structure.split_floor)
+    if not 1 <= n < building.floors:
+        raise ValueError(f"split floor must be in 1..{building.floors - 1}, got {n}")
+    spec = mujoco.MjSpec.from_file(str(mjcf_dir() / RIG_XML))
+    n_xml = len([b for b in spec.bodies if re.fullmatch(r"floor\d+", b.name)])
+    for j in range(n_xml + 1, n + 1):
+        _add_floor(spec, j, like=spec.body(f"floor{n_xml}"))
+    if n != n_xml:
+        for name in ("cylinder", "cms_mass"):
+            _move_body(spec, name, spec.body(f"floor{n}"))
+        for j in range(n + 1, n_xml + 1):
+            spec.delete(spec.body(f"floor{j}"))
+
+    # masses [kg]: the slab carries the whole floor mass (columns, cylinder are massless)
+    spec.geom("platen").mass = cfg.rig.table_mass_kg
+    for j in range(1, n + 1):
+        spec.geom(f"floor{j}_slab").mass = building.floor_mass
+    spec.geom("cms_block").mass = cfg.cms.mass_kg
+
+    # stories: spring and dashpot of each story on its drift joint
+    for j in range(1, n + 1):
+        joint = spec.joint(f"story{j}")
+        joint.stiffness = [building.story_stiffness, 0.0, 0.0]
+        joint.damping = [building.story_damping, 0.0, 0.0]
+    if building.mass_proportional_coefficient:
+        _add_rayleigh_dashpots(spec, n, building)
+
+    # the controlled mass: stroke, stops, force capacity
+    piston = spec.joint("piston")
+    stroke = cfg.cms.stroke_limit_m
+    piston.range = [-stroke, stroke]
+    piston.limited = (mujoco.mjtLimited.mjLIMITED_TRUE if cfg.rig.end_stops
+                      else mujoco.mjtLimited.mjLIMITED_FALSE)
+    m_eff = 1.0 / (1.0 / cfg.cms.mass_kg + 1.0 / building.floor_mass)
+    piston.solref_limit = stop_solref(cfg.rig.stop_stiffness_n_per_m,
+                                      cfg.rig.stop_damping_ratio, m_eff)
+    d = STOP_IMPEDANCE
+    piston.solimp_limit = [d, d, 0.001, 0.5, 2.0]
+    cap = cfg.cms.force_capacity_n
+    act = spec.actuator("actuator_force")
+    act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    act.forcerange = [-cap, cap]
+
+    spec.option.timestep = cfg.integration.dt_s / cfg.integration.substeps
+    spec.key("home").qpos = [0.0] * (n + 2)  # table_x, story1..n, piston
+    return spec
+
+
+def build_model(cfg, building: ShearBuilding) -> mujoco.MjModel:
+    """The compiled MuJoCo model of the rig for a run configuration.
+
+    Parameters
+    ----------
+    cfg : RunConfig
+        Uses ``structure.split_floor`` (floors on the table), ``cms`` (mass, stroke, force
+        capacity), ``rig`` (table mass, end stops) and ``integration`` (timestep
+        ``dt_s / substeps``).
+    building : ShearBuilding
+        Floor mass, story stiffness and damping. Rayleigh damping's mass-proportional
+        part becomes a dashpot from every floor to the table (a fixed tendon), the
+        experimental part of ``a0 M`` exactly as the twin has it.
+    """
+    return build_spec(cfg, building).compile()
+
+
+def _add_floor(spec: mujoco.MjSpec, j: int, like: mujoco.MjsBody) -> mujoco.MjsBody:
+    """Floor ``j`` on floor ``j-1``: a copy of floor ``like`` (joint, geoms, site, sensor)."""
+    old = like.name
+    body = spec.body(f"floor{j - 1}").add_body(name=f"floor{j}", pos=like.pos)
+    for src in like.joints:
+        _copy(body.add_joint(), src, ("type", "axis", "stiffness", "damping", "classname"))
+        body.joints[-1].name = f"story{j}"
+    for src in like.geoms:
+        dst = body.add_geom()
+        _copy(dst, src, ("type", "size", "pos", "quat", "fromto", "mass", "rgba", "group",
+                         "contype", "conaffinity", "material", "classname"))
+        dst.name = src.name.replace(old, f"floor{j}")
+    for src in like.sites:
+        dst = body.add_site()
+        _copy(dst, src, ("pos", "size", "rgba", "group", "classname"))
+        dst.name = src.name.replace(old, f"floor{j}")
+    imu = spec.sensor(f"accel_{old}")
+    spec.add_sensor(name=f"accel_floor{j}", type=imu.type, objtype=imu.objtype,
+                    objname=imu.objname.replace(old, f"floor{j}"))
+    return body
+
+
+def _copy(dst, src, fields) -> None:
+    for name in fields:
+        value = getattr(src, name)
+        if name == "classname":
+            if value is not None and value.name:
+                dst.classname = value
+            continue
+        setattr(dst, name, value)
+
+
+def _move_body(spec: mujoco.MjSpec, name: str, parent: mujoco.MjsBody) -> None:
+    """Re-parent body ``name`` (and its subtree, actuators and sensors) onto ``parent``.
+
+    MjSpec attaches a copy (names suffixed), the original is deleted with everything that
+    referred to it, and the copy takes the original names back.
+    """
+    spec.copy_during_attach = True
+    moved = parent.add_frame().attach_body(spec.body(name), "", _MOVED)
+    spec.copy_during_attach = False
+    spec.delete(spec.body(name))
+    elements = [moved] + [e for kind in (mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_JOINT,
+                                         mujoco.mjtObj.mjOBJ_GEOM, mujoco.mjtObj.mjOBJ_SITE)
+                          for e in moved.find_all(kind)]
+    for e in elements + list(spec.actuators) + list(spec.sensors):
+        e.name = e.name.removesuffix(_MOVED)
+    for a in spec.actuators:
+        a.target = a.target.removesuffix(_MOVED)
+    for s in spec.sensors:
+        s.objname = s.objname.removesuffix(_MOVED)
+        s.refname = s.refname.removesuffix(_MOVED)
+
+
+def _add_rayleigh_dashpots(spec: mujoco.MjSpec, n: int, building: ShearBuilding) -> None:
+    """``a0 m_j`` between floor j and the table: a fixed tendon of length ``u_j``."""
+    a0 = building.mass_proportional_coefficient
+    for j in range(1, n + 1):
+        tendon = spec.add_tendon(name=f"rayleigh_floor{j}")
+        tendon.damping = [a0 * building.floor_mass, 0.0, 0.0]
+        for k in range(1, j + 1):
+            tendon.wrap_joint(f"story{k}", 1.0)
+
+
+# ---- the rig --------------------------------------------------------------------------------
+class MuJoCoRig:
+    """The experimental substructure simulated by MuJoCo, behind the rig interface.
+
+    Parameters
+    ----------
+    cfg : RunConfig
+    building : ShearBuilding
+    actuator : IdealActuator or IdentifiedActuator
+        Turns the valve command into the interface force ``f_m`` [N] (clamped).
+
+    Attributes
+    ----------
+    model, data : mujoco.MjModel, mujoco.MjData
+    physics_rate_hz : float
+        ``1 / timestep`` (4 kHz in the paper case).
+    n_floors : int
+        Experimental floors ``i``.
+    cms_mass : float
+        Controlled mass [kg].
+    """
+
+    name = "mujoco"
+
+    def __init__(self, cfg, building: ShearBuilding, actuator):
+        self.cfg, self.actuator = cfg, actuator
+        self.model = m = build_model(cfg, building)
+        self.data = d = mujoco.MjData(m)
+        self.n_floors = n = int(cfg.structure.split_floor)
+        self.cms_mass = float(cfg.cms.mass_kg)
+        self.h = float(m.opt.timestep)
+        self.physics_rate_hz = 1.0 / self.h
+        self.table_mode = cfg.rig.table
+        self._stops = bool(cfg.rig.end_stops)
+        self._stroke = float(cfg.cms.stroke_limit_m)
+
+        # addresses, by name
+        jt, jp = m.joint("table_x"), m.joint("piston")
+        self._qt, self._vt = int(jt.qposadr[0]), int(jt.dofadr[0])
+        self._qp, self._vp = int(jp.qposadr[0]), int(jp.dofadr[0])
+        q0 = [int(m.joint(f"story{j}").qposadr[0]) for j in range(1, n + 1)]
+        v0 = [int(m.joint(f"story{j}").dofadr[0]) for j in range(1, n + 1)]
+        if q0 != list(range(q0[0], q0[0] + n)) or v0 != list(range(v0[0], v0[0] + n)):
+            raise RuntimeError("story joints are not consecutive in qpos/qvel")
+        self._u_force = m.actuator("actuator_force").id
+        self._u_table = m.actuator("table_drive").id
+        sadr = lambda name: int(m.sensor(name).adr[0])  # noqa: E731
+        self._s_accel = np.array([sadr(f"accel_floor{j}") for j in range(1, n + 1)])
+        self._s_table_accel = sadr("accel_table")
+        self._s_load = sadr("load_cell")
+        self._s_piston = sadr("piston_lvdt")
+        self._s_table = sadr("table_lvdt")
+
+        # views into MjData (valid for the life of self.data)
+        self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
+        self._sd = d.sensordata
+        self._passive, self._bias = d.qfrc_passive, d.qfrc_bias
+        self._constraint = d.qfrc_constraint
+        self._story_q = d.qpos[q0[0]:q0[0] + n]
+        self._story_v = d.qvel[v0[0]:v0[0] + n]
+
+        # the table drive: r = M^-1 e_table (M is constant for parallel slides)
+        mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
+        mujoco.mj_forward(m, d)
+        M = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, d, M)
+        e = np.zeros(m.nv)
+        e[self._vt] = 1.0
+        self._r = np.linalg.solve(M, e)
+        self._r_table, self._r_piston = float(self._r[self._vt]), float(self._r[self._vp])
+        self.moving_mass = float(M[self._vt, self._vt])
+        w = 2 * np.pi * cfg.rig.servo_bandwidth_hz
+        self._servo_kp = self.moving_mass * w * w
+        self._servo_kd = self.moving_mass * 2 * cfg.rig.servo_damping_ratio * w
+
+        # sensor noise: [table accel, floor accels..., load cell, piston LVDT, table LVDT]
+        r = cfg.rig
+        self._sigma = np.array([r.accel_noise_rms_m_s2] * (n + 1)
+                               + [r.force_noise_rms_n] + [r.displacement_noise_rms_m] * 2)
+        self._noisy = bool(np.any(self._sigma > 0))
+        self._noise = np.zeros(n + 4)
+        self._z = np.zeros(n + 4)
+
+        self._u, self._v = np.zeros(n), np.zeros(n)
+        self._a = np.zeros(n)
+        self.reset()
+
+    # ---- the rig interface ------------------------------------------------------------------
+    def reset(self, a_g0: float = 0.0) -> None:
+        """At rest at ``home``, the table accelerating at ``a_g0`` [m/s^2] (ideal table)."""
+        m, d = self.model, self.data
+        mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
+        self.actuator.reset()
+        self._rng = np.random.default_rng(self.cfg.rig.noise_seed)
+        self._xg = self._vg = 0.0
+        self._events: list[dict] = []
+        self._open = None
+        mujoco.mj_forward(m, d)
+        if self.table_mode == "ideal":
+            self._ctrl[self._u_table] = self._ideal_table_force(float(a_g0), 0.0)
+            mujoco.mj_forward(m, d)
+        self._measure()
+
+    def load_cell(self) -> float:
+        """Measured interface force on the separation floor ``f_m`` [N] (``-F``)."""
+        return self._force
+
+    def step(self, command: float, table_accel: float) -> None:
+        """One physics sample under valve ``command``; the table driven to ``table_accel``."""
+        f = self.actuator.step(command)
+        ctrl = self._ctrl
+        ctrl[self._u_force] = -f
+        if self.table_mode == "ideal":
+            ctrl[self._u_table] = self._ideal_table_force(table_accel, f)
+        else:
+            h = self.h
+            self._vg += h * table_accel
+            self._xg += h * self._vg
+            ctrl[self._u_table] = (self._servo_kp * (self._xg - self._table_lvdt)
+                                   - self._servo_kd * self._qvel[self._vt])
+        mujoco.mj_step2(self.model, self.data)
+        mujoco.mj_step1(self.model, self.data)
+        self._measure()
+        if self._stops:
+            s = self._qpos[self._qp]
+            if s > self._stroke or s < -self._stroke or self._open is not None:
+                self._track_stop(s)
+
+    def sample(self):
+        """``(u, v, a_abs, table_accel, force, stroke)`` now, like the twin's.
+
+        ``u, v`` [m, m/s]: floors relative to the table (sums of the story drifts);
+        ``a_abs`` [m/s^2]: the floors' accelerometers; ``table_accel``: the table's;
+        ``force`` [N]: the load cell; ``stroke`` [m]: the piston LVDT. The arrays are
+        overwritten by the next sample (copy them to keep them).
+        """
+        np.cumsum(self._story_q, out=self._u)
+        np.cumsum(self._story_v, out=self._v)
+        np.take(self._sd, self._s_accel, out=self._a)
+        n = self.n_floors
+        table = self._sd[self._s_table_accel]
+        if self._noisy:
+            self._a += self._noise[1:n + 1]
+            table += self._noise[0]
+        return (self._u, self._v, self._a, float(table), self._force,
+                float(self._sd[self._s_piston] + self._noise[n + 2]))
+
+    # ---- what happened ------------------------------------------------------------------------
+    def end_stop_events(self) -> list[dict]:
+        """Every time the stroke reached a stop: ``time_s`` (first sample past the stop),
+        ``side`` ("+" or "-"), ``impact_velocity_m_s`` (piston velocity then) and
+        ``peak_force_n`` (largest stop force on the mass during the contact)."""
+        events = list(self._events)
+        if self._open is not None:
+            events.append(dict(self._open, open=True))
+        return events
+
+    def warnings(self) -> dict[str, int]:
+        """MuJoCo warnings raised since the model was made, by name (only nonzero)."""
+        out = {}
+        for i in range(int(mujoco.mjtWarning.mjNWARNING)):
+            count = int(self.data.warning[i].number)
+            if count:
+                out[mujoco.mjtWarning(i).name] = count
+        return out
+
+    def report(self) -> dict:
+        """A summary of the rig's run: end-stop hits and MuJoCo warnings."""
+        ev = self.end_stop_events()
+        return {"rig": self.name, "table": self.table_mode,
+                "timestep_s": self.h, "integrator": "Euler (semi-implicit, eulerdamp off)",
+                "end_stops": self._stops, "end_stop_hits": len(ev),
+                "first_hit_time_s": ev[0]["time_s"] if ev else None,
+                "peak_stop_force_n": max((e["peak_force_n"] for e in ev), default=0.0),
+                "mujoco_warnings": self.warnings()}
+
+    # ---- internals ----------------------------------------------------------------------------
+    def _ideal_table_force(self, accel: float, f: float) -> float:
+        """Table force [N] that gives the table the acceleration ``accel`` this step."""
+        r = self._r
+        free = float(r @ self._passive) - float(r @ self._bias) - self._r_piston * f
+        return (accel - free) / self._r_table
+
+    def _measure(self) -> None:
+        sd, n = self._sd, self.n_floors
+        if self._noisy:
+            self._rng.standard_normal(out=self._z)
+            np.multiply(self._z, self._sigma, out=self._noise)
+        self._force = -float(sd[self._s_load]) + self._noise[n + 1]
+        self._table_lvdt = float(sd[self._s_table]) + self._noise[n + 3]
+
+    def _track_stop(self, s: float) -> None:
+        force = abs(float(self._constraint[self._vp]))
+        outside = s > self._stroke or s < -self._stroke
+        if self._open is None:
+            self._open = {"time_s": float(self.data.time), "side": "+" if s > 0 else "-",
+                          "impact_velocity_m_s": float(self._qvel[self._vp]),
+                          "peak_force_n": force}
+            return
+        self._open["peak_force_n"] = max(self._open["peak_force_n"], force)
+        if not outside:
+            self._events.append(self._open)
+            self._open = None
