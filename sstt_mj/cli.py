@@ -37,7 +37,15 @@ def _parser() -> argparse.ArgumentParser:
                    help="reading of Eqn 3.2's garbled coefficient")
     r.add_argument("--rig", help="experimental substructure (twin)")
     r.add_argument("--out", type=Path, help="output folder (default: runs/<time>_<motion>)")
+    r.add_argument("--no-recording", action="store_true",
+                   help="do not write the rerun recording (recording.rrd)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    rp = sub.add_parser("replay", help="open a run's recording.rrd in the rerun viewer")
+    rp.add_argument("folder", type=Path)
+    rp.add_argument("--print", dest="print_only", action="store_true",
+                    help="print what the recording holds instead of opening it")
+    rp.add_argument("--port", type=int, default=9090, help="web viewer port (headless)")
     return p
 
 
@@ -90,7 +98,7 @@ def cmd_run(a) -> int:
 
     result = simulation.run(cfg, progress=progress)
     bar.close()
-    write_run(result, out)
+    write_run(result, out, recording=not a.no_recording)
     print(f"sstt run: {cfg.structure.floors} floors split at {cfg.structure.split_floor}, "
           f"interface {cfg.interface.model}, rig {cfg.rig.kind}")
     print(summary_table(result.summary))
@@ -98,10 +106,43 @@ def cmd_run(a) -> int:
     return 0
 
 
+def cmd_replay(a) -> int:
+    import os
+
+    from .replay import describe
+
+    path = a.folder / "recording.rrd" if a.folder.is_dir() else a.folder
+    if not path.exists():
+        raise ConfigError(f"{path}: no recording (run without --no-recording, or "
+                          "rebuild it with sstt_mj.replay.write_run_recording)")
+    if a.print_only:
+        print(describe(path))
+        return 0
+    import rerun as rr
+
+    if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+        import subprocess
+
+        return subprocess.call([sys.executable, "-m", "rerun", str(path)])
+    rec = rr.RecordingStream("sstt_mj_replay")
+    uri = rec.serve_grpc()
+    rr.serve_web_viewer(web_port=a.port, open_browser=False, connect_to=uri)
+    rec.log_file_from_path(str(path))
+    print(f"sstt replay: no display; web viewer on http://127.0.0.1:{a.port} "
+          f"(data {uri}); Ctrl-C to stop")
+    try:
+        import time
+
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        return 0
+
+
 def main(argv=None) -> int:
     a = _parser().parse_args(argv)
     try:
-        return {"run": cmd_run}[a.command](a)
+        return {"run": cmd_run, "replay": cmd_replay}[a.command](a)
     except (ConfigError, GroundMotionError) as exc:
         print(f"sstt: error: {exc}", file=sys.stderr)
         return 2

@@ -11,6 +11,10 @@ A run folder holds
     The metrics (see :mod:`sstt_mj.metrics`) and what the motion demands of the table.
 ``*.png``
     Interface force, top-floor responses (like the paper's Fig. 6), stroke, ground motion.
+``recording.rrd``
+    The rerun replay (see :mod:`sstt_mj.replay`), unless switched off.
+``report.md``
+    The configuration in words, warnings, the summary and the figures.
 """
 
 from __future__ import annotations
@@ -24,7 +28,11 @@ import numpy as np
 from . import plots
 
 
-def write_run(result, folder) -> Path:
+def write_run(result, folder, recording: bool = True) -> Path:
+    """Write everything of a run into ``folder``; ``recording=False`` skips the .rrd."""
+    from .replay import write_recording
+    from .report import write_report
+
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     result.config.save(folder / "config.toml")
@@ -35,6 +43,9 @@ def write_run(result, folder) -> Path:
     np.savez_compressed(folder / "histories.npz", **arrays)
     (folder / "summary.json").write_text(json.dumps(_jsonable(result.summary), indent=2))
     plots.all_figures(result, folder)
+    if recording:
+        write_recording(result.config, arrays, result.summary, folder / "recording.rrd")
+    write_report(result.config, result.summary, folder)
     return folder
 
 

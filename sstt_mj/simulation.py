@@ -39,7 +39,7 @@ def building_from(cfg: RunConfig) -> ShearBuilding:
 
 
 def prepare_motion(cfg: RunConfig) -> tuple[GroundMotion, float]:
-    """Load, trim, baseline-correct, high-pass and scale the configured motion.
+    """Load, baseline-correct, high-pass, scale and then trim the configured motion.
 
     Returns the processed record (at its own sampling) and the scale factor applied.
     """
@@ -48,8 +48,6 @@ def prepare_motion(cfg: RunConfig) -> tuple[GroundMotion, float]:
         motion = load_motion(Path(m.file).expanduser(), units=m.units or None)
     else:
         motion = default_motion()
-    if m.duration_s:
-        motion = motion.trimmed(m.duration_s)
     if m.baseline_order >= 0:
         motion = motion.baseline_corrected(m.baseline_order)
     if m.highpass_hz:
@@ -57,6 +55,8 @@ def prepare_motion(cfg: RunConfig) -> tuple[GroundMotion, float]:
     factor = 1.0
     if m.target_pga_g:
         motion, factor = motion.scaled_to_pga(m.target_pga_g)
+    if m.duration_s:  # after scaling: the first seconds of the same scaled record
+        motion = motion.trimmed(m.duration_s)
     return motion, factor
 
 
@@ -115,4 +115,6 @@ def run(cfg: RunConfig, progress=None) -> RunResult:
                              "saturated_samples": int(loop.controller.saturated_samples),
                              "force_clamped_samples":
                                  int(getattr(loop.rig.actuator, "clamped_samples", 0))}
+    if hasattr(loop.rig, "report"):
+        summary["rig"] = loop.rig.report()
     return RunResult(cfg, motion, factor, entire, H, summary)

@@ -1,0 +1,252 @@
+"""Visual replay of a run with rerun: ``recording.rrd`` beside the run's other files.
+
+What the recording holds (entity paths):
+
+``/scene/<body>/<geom>``
+    The rig as the MuJoCo model draws it (table, experimental floors, actuator cylinder,
+    controlled mass), every geom with its model size, pose and colour. Bodies translate
+    along x on the ``sim_time`` timeline at ``SCENE_RATE_HZ``: the table by its own
+    displacement (true scale), every floor by the table plus its drifts times the stated
+    magnification, the mass by floor i plus the stroke (true scale).
+``/scene/computational/floor<j>``
+    The computational floors, from the Newmark solution, stacked above floor i with the
+    experimental story height and the same magnification.
+``/force/*``, ``/top_floor/<quantity>/*``, ``/stroke/*``, ``/table/*``, ``/compatibility/*``
+    Time series at the structural rate: desired (base shear), sent and achieved interface
+    force; top-floor displacement, velocity and absolute acceleration of the entire and the
+    substructured structure; the stroke with its +-limits; table and ground acceleration;
+    the three compatibility errors (difference time histories).
+``/info``
+    A text document with the configuration, the magnification and the summary.
+
+Everything time-varying is logged in bulk with ``send_columns``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import scipy.integrate
+
+SCENE_RATE_HZ = 50.0
+"""Rate of the 3D poses in the recording (the scalar series keep the structural rate)."""
+DEFAULT_MAGNIFICATION = 10.0
+"""Factor on the story drifts in the 3D scene (stroke and table are drawn to scale)."""
+TIMELINE = "sim_time"
+
+BODIES = ("table", "cylinder", "cms_mass")
+
+
+def _geometry(model):
+    """Per body: world position at rest and its geoms (name, type, size, pos, quat, rgba)."""
+    import mujoco
+
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    out = {}
+    for b in range(1, model.nbody):
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b)
+        geoms = []
+        for g in np.nonzero(model.geom_bodyid == b)[0]:
+            gname = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom{g}"
+            geoms.append((gname, int(model.geom_type[g]), model.geom_size[g].copy(),
+                          model.geom_pos[g].copy(), model.geom_quat[g].copy(),
+                          model.geom_rgba[g].copy()))
+        out[name] = (data.xpos[b].copy(), geoms)
+    return out
+
+
+def _primitive(rr, gtype: int, size, rgba):
+    import mujoco
+
+    color = [(np.asarray(rgba) * 255).astype(np.uint8)]
+    T = mujoco.mjtGeom
+    if gtype == T.mjGEOM_BOX:
+        return rr.Boxes3D(half_sizes=[size[:3]], colors=color, fill_mode="solid")
+    if gtype == T.mjGEOM_CAPSULE:
+        return rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]],
+                             translations=[[0, 0, -size[1]]], colors=color)
+    if gtype == T.mjGEOM_CYLINDER:
+        return rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]], colors=color,
+                              fill_mode="solid")
+    if gtype in (T.mjGEOM_SPHERE, T.mjGEOM_ELLIPSOID):
+        r = size[:3] if gtype == T.mjGEOM_ELLIPSOID else [size[0]] * 3
+        return rr.Ellipsoids3D(half_sizes=[r], colors=color, fill_mode="solid")
+    return None
+
+
+def _displacement(accel: np.ndarray, t: np.ndarray) -> np.ndarray:
+    vel = scipy.integrate.cumulative_trapezoid(accel, t, initial=0.0)
+    return scipy.integrate.cumulative_trapezoid(vel, t, initial=0.0)
+
+
+def write_recording(cfg, h: dict, summary: dict, path, magnification: float =
+                    DEFAULT_MAGNIFICATION, scene_rate_hz: float = SCENE_RATE_HZ) -> Path:
+    """Write ``path`` (an .rrd) for a run.
+
+    Parameters
+    ----------
+    cfg : RunConfig
+    h : dict of ndarray
+        The run's time histories (``Histories.as_arrays()`` plus ``entire_*``, as saved in
+        ``histories.npz``).
+    summary : dict
+        The run's summary (shown in ``/info``).
+    """
+    import rerun as rr
+    import rerun.blueprint as rrb
+
+    from .mujoco_rig import build_model
+    from .simulation import building_from
+
+    path = Path(path)
+    building = building_from(cfg)
+    geo = _geometry(build_model(cfg, building))
+    t = h["t"]
+    dt = float(t[1] - t[0])
+    every = max(1, int(round(1.0 / (scene_rate_hz * dt))))
+    ts = t[::every]
+    i = cfg.structure.split_floor
+    table_x = _displacement(h["table_accel"], t)
+    u = h["u"]
+
+    rec = rr.RecordingStream("sstt_mj")
+    blueprint = _blueprint(rrb, magnification)
+    rec.save(str(path), default_blueprint=blueprint)
+    idx = [rr.TimeColumn(TIMELINE, duration=ts)]
+
+    rec.log("/info", rr.TextDocument(_info(cfg, summary, magnification, every * dt),
+                                     media_type="text/markdown"), static=True)
+    # ---- the rig's bodies (MuJoCo geometry) ----------------------------------------
+    body_x = {"table": table_x, "cylinder": table_x + magnification * u[:, i - 1],
+              "cms_mass": table_x + magnification * u[:, i - 1] + h["stroke"]}
+    for j in range(1, i + 1):
+        body_x[f"floor{j}"] = table_x + magnification * u[:, j - 1]
+    for body, x in body_x.items():
+        if body not in geo:
+            continue
+        rest, geoms = geo[body]
+        ent = f"/scene/{body}"
+        for gname, gtype, size, pos, quat, rgba in geoms:
+            prim = _primitive(rr, gtype, size, rgba)
+            if prim is None:
+                continue
+            rec.log(f"{ent}/{gname}", rr.Transform3D(
+                translation=pos, quaternion=rr.Quaternion(xyzw=[*quat[1:], quat[0]])),
+                static=True)
+            rec.log(f"{ent}/{gname}", prim, static=True)
+        xs = x[::every]
+        trans = np.column_stack([rest[0] + xs, np.full_like(xs, rest[1]),
+                                 np.full_like(xs, rest[2])])
+        rec.send_columns(ent, indexes=idx, columns=rr.Transform3D.columns(translation=trans))
+    # ---- computational floors (Newmark), stacked above floor i ---------------------------
+    top = geo.get(f"floor{i}")
+    if top is not None:
+        below = geo.get(f"floor{i - 1}", geo.get("table"))
+        height = float(top[0][2] - below[0][2]) if i > 1 else 0.5
+        slab = next((g for g in top[1] if g[1] == 6), None)  # mjGEOM_BOX
+        half = slab[2][:3] if slab is not None else np.array([0.3, 0.2, 0.02])
+        for j in range(i + 1, cfg.structure.floors + 1):
+            ent = f"/scene/computational/floor{j}"
+            rec.log(ent, rr.Boxes3D(half_sizes=[half], colors=[[90, 160, 230, 200]],
+                                    fill_mode="solid", labels=[f"floor {j} (computed)"]),
+                    static=True)
+            xs = (table_x + magnification * u[:, j - 1])[::every]
+            z = top[0][2] + (j - i) * height
+            trans = np.column_stack([top[0][0] + xs, np.full_like(xs, top[0][1]),
+                                     np.full_like(xs, z)])
+            rec.send_columns(ent, indexes=idx,
+                             columns=rr.Transform3D.columns(translation=trans))
+    # ---- time series ------------------------------------------------------------------
+    full = [rr.TimeColumn(TIMELINE, duration=t)]
+    lim = cfg.cms.stroke_limit_m * 1e3
+    series = {
+        "/force/desired_base_shear": h["base_shear"],
+        "/force/sent_reference": h["reference_force"],
+        "/force/achieved": h["achieved_force"],
+        "/top_floor/displacement/entire": h["entire_u"][:, -1] * 1e3,
+        "/top_floor/displacement/substructured": u[:, -1] * 1e3,
+        "/top_floor/velocity/entire": h["entire_v"][:, -1],
+        "/top_floor/velocity/substructured": h["v"][:, -1],
+        "/top_floor/acceleration/entire": h["entire_a_abs"][:, -1],
+        "/top_floor/acceleration/substructured": h["a_abs"][:, -1],
+        "/stroke/stroke_mm": h["stroke"] * 1e3,
+        "/stroke/limit_plus_mm": np.full_like(t, lim),
+        "/stroke/limit_minus_mm": np.full_like(t, -lim),
+        "/table/table_accel": h["table_accel"],
+        "/table/ground_accel": h["ground_accel"],
+        "/compatibility/experimental_accel_error": h["table_accel"] - h["ground_accel"],
+        "/compatibility/computational_accel_error":
+            h["computational_base_accel"] - h["separation_accel"],
+        "/compatibility/interface_force_error": h["achieved_force"] - h["base_shear"],
+    }
+    for ent, values in series.items():
+        rec.send_columns(ent, indexes=full,
+                         columns=rr.Scalars.columns(scalars=np.asarray(values, float)))
+    rec.flush()
+    rec.disconnect()
+    return path
+
+
+SERIES_COUNT = 17
+"""Number of scalar series :func:`write_recording` logs (checked by the tests)."""
+
+
+def _blueprint(rrb, magnification):
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(
+                rrb.Spatial3DView(origin="/scene", name=f"rig (drifts x{magnification:g})"),
+                rrb.TextDocumentView(origin="/info", name="run"),
+                row_shares=[3, 1]),
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin="/force", name="interface force [N]"),
+                rrb.TimeSeriesView(origin="/top_floor/displacement",
+                                   name="top floor displacement [mm]"),
+                rrb.TimeSeriesView(origin="/top_floor/velocity", name="top floor velocity [m/s]"),
+                rrb.TimeSeriesView(origin="/top_floor/acceleration",
+                                   name="top floor abs. acceleration [m/s2]")),
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin="/stroke", name="stroke [mm]"),
+                rrb.TimeSeriesView(origin="/table", name="table vs ground [m/s2]"),
+                rrb.TimeSeriesView(origin="/compatibility", name="compatibility errors")),
+            column_shares=[3, 2, 2]),
+        collapse_panels=True)
+
+
+def _info(cfg, summary, magnification, scene_dt):
+    top = summary["rms_error_percent"]["top"]
+    st = summary["stroke"]
+    return "\n".join([
+        "# sstt_mj run",
+        f"* motion: {summary['motion']['name']} x {summary['motion']['scale_factor']:.4f}",
+        f"* {cfg.structure.floors} floors split at {cfg.structure.split_floor}, interface "
+        f"{cfg.interface.model}, rig {cfg.rig.kind}",
+        f"* **3D scene: story drifts magnified x{magnification:g}; table and stroke to "
+        f"scale; poses every {scene_dt * 1e3:g} ms**",
+        f"* top-floor RMS error (Eqn 4.1): {top['displacement']:.2f} / {top['velocity']:.2f}"
+        f" / {top['acceleration']:.2f} % (disp / vel / acc)",
+        f"* peak stroke {st['peak_mm']:.1f} mm of +-{st['limit_mm']:.0f} mm",
+        "", "```json", json.dumps(summary.get("interface_force", {}), indent=1), "```"])
+
+
+def write_run_recording(folder, magnification: float = DEFAULT_MAGNIFICATION) -> Path:
+    """(Re)write ``recording.rrd`` of an existing run folder from its saved files."""
+    from .config import RunConfig
+    from .output import load_histories
+
+    folder = Path(folder)
+    cfg = RunConfig.load(folder / "config.toml")
+    summary = json.loads((folder / "summary.json").read_text())
+    return write_recording(cfg, load_histories(folder), summary, folder / "recording.rrd",
+                           magnification)
+
+
+def describe(path) -> str:
+    """What a recording holds: one line per entity with its rows and columns."""
+    import rerun.chunk as rc
+
+    store = rc.RrdReader(str(path)).store()
+    return str(store.summary())

@@ -1,0 +1,104 @@
+"""``report.md``: a run folder a person can read without the program."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+COMPATIBILITY_WARN_PERCENT = 5.0
+"""A compatibility error above this (Eqn 4.1-style, %) is flagged in the report."""
+
+FIGURES = (("top_floor.png", "Top floor: entire vs substructured (like the paper's Fig. 6)"),
+           ("interface_force.png", "Interface force: desired base shear vs achieved"),
+           ("stroke.png", "Controlled-mass stroke against the actuator's limits"),
+           ("ground_motion.png", "Ground motion and what it demands of the table"))
+
+
+def warnings(cfg, summary: dict) -> list[str]:
+    """Everything a test engineer must not miss, in words."""
+    out = []
+    st = summary["stroke"]
+    if not st["within_limit"]:
+        out.append(f"Stroke demand {st['peak_mm']:.1f} mm exceeds the actuator's "
+                   f"+-{st['limit_mm']:.0f} mm (beyond it for {st['time_beyond_limit_s']:.2f} s"
+                   f"; first peak at {st['time_of_peak_s']:.2f} s).")
+    rig = summary.get("rig", {})
+    hits = rig.get("end_stop_hits", 0)
+    if hits:
+        out.append(f"The mass hit the end stops {hits} times (first at "
+                   f"{rig.get('first_hit_s', float('nan')):.3f} s, peak stop force "
+                   f"{rig.get('peak_stop_force_n', float('nan')):.0f} N).")
+    for name, n in (rig.get("mujoco_warnings") or {}).items():
+        if n:
+            out.append(f"MuJoCo warning {name}: {n} times.")
+    ctrl = summary.get("controller", {})
+    if ctrl.get("force_clamped_samples"):
+        out.append(f"The actuator force reached its capacity of {cfg.cms.force_capacity_n:.0f} N "
+                   f"on {ctrl['force_clamped_samples']} samples.")
+    if ctrl.get("saturated_samples"):
+        out.append(f"The valve command saturated on {ctrl['saturated_samples']} samples.")
+    for name, value in summary["compatibility_percent"].items():
+        if value is not None and value > COMPATIBILITY_WARN_PERCENT:
+            out.append(f"Compatibility error '{name.replace('_', ' ')}' is {value:.2f} % "
+                       f"(above {COMPATIBILITY_WARN_PERCENT:g} %).")
+    demand = summary["motion"]["table_demand"]["peak_displacement_m"]
+    if demand > 0.25:
+        out.append(f"The motion asks the table for {demand * 1e3:.0f} mm of displacement; "
+                   "most shake tables need the record high-passed (motion.highpass_hz).")
+    return out
+
+
+def describe_config(cfg) -> str:
+    s, m, itf, c = cfg.structure, cfg.motion, cfg.interface, cfg.cms
+    motion = m.file or "the embedded synthetic default motion"
+    scale = f"scaled to PGA {m.target_pga_g:g} g" if m.target_pga_g else "at its own scale"
+    proc = []
+    if m.baseline_order >= 0:
+        proc.append(f"baseline-corrected (order {m.baseline_order})")
+    if m.highpass_hz:
+        proc.append(f"high-passed at {m.highpass_hz:g} Hz")
+    interface = ("an ideal interface (the force equals its reference)" if itf.model == "ideal"
+                 else "the paper's controlled mass system (Eqns 3.1/3.2, controller reading "
+                      f"'{itf.controller_reading}', {itf.discretization})")
+    lag = ("solved together each step (no lag)" if itf.delay_steps == 0
+           else "fed to the experimental substructure one step after it is computed")
+    return (
+        f"A {s.floors}-floor shear building ({s.floor_mass_kg:g} kg floors, first mode "
+        f"{s.first_frequency_hz:g} Hz, {s.damping_ratio * 100:g} % {s.damping_model} damping) "
+        f"split at floor {s.split_floor}: floors 1-{s.split_floor} on the "
+        f"{'MuJoCo rig' if cfg.rig.kind == 'mujoco' else 'numerical twin'} "
+        f"({cfg.rig.table} table), floors {s.split_floor + 1}-{s.floors} integrated by Newmark "
+        f"(gamma {cfg.integration.gamma:g}, beta {cfg.integration.beta:.4g}, dt "
+        f"{cfg.integration.dt_s * 1e3:g} ms). The base shear is {lag}, through {interface}; "
+        f"controlled mass {c.mass_kg:g} kg, stroke +-{c.stroke_limit_m * 1e3:g} mm, force "
+        f"capacity {c.force_capacity_n / 1e3:g} kN, controller at "
+        f"{cfg.integration.substeps / cfg.integration.dt_s:g} Hz; compensation "
+        f"'{cfg.compensator.kind}'"
+        + (f", command delay {itf.added_delay_s * 1e3:g} ms" if itf.added_delay_s else "")
+        + f". Motion: {motion}, {scale}" + (", " + ", ".join(proc) if proc else "") + ".")
+
+
+def write_report(cfg, summary: dict, folder) -> Path:
+    from .output import summary_table
+
+    folder = Path(folder)
+    lines = ["# sstt_mj run report", "", describe_config(cfg), ""]
+    warn = warnings(cfg, summary)
+    lines += ["## Warnings", ""] + ([f"- {w}" for w in warn] if warn else ["None."]) + [""]
+    lines += ["## Summary", "", "```", summary_table(summary), "```", ""]
+    floors = summary["rms_error_percent"]["floors_top_first"]
+    lines += ["## Eqn 4.1 RMS error at every floor (top first)", "",
+              "| floor | displacement [%] | velocity [%] | acceleration [%] |",
+              "|---|---|---|---|"]
+    lines += [f"| {f['floor']} | {f['displacement']:.3f} | {f['velocity']:.3f} | "
+              f"{f['acceleration']:.3f} |" for f in floors]
+    lines += ["", "## Figures", ""]
+    for name, caption in FIGURES:
+        if (folder / name).exists():
+            lines += [f"### {caption}", "", f"![{caption}]({name})", ""]
+    if (folder / "recording.rrd").exists():
+        lines += ["Replay in 3D: `sstt replay " + str(folder) + "`.", ""]
+    lines += ["Files: `config.toml` (re-run with `sstt run --config`), `histories.npz` "
+              "(every time history, SI units), `summary.json`.", ""]
+    path = folder / "report.md"
+    path.write_text("\n".join(lines))
+    return path
