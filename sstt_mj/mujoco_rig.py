@@ -285,6 +285,9 @@ class MuJoCoRig:
         e[self._vt] = 1.0
         self._r = np.linalg.solve(M, e)
         self._r_table, self._r_piston = float(self._r[self._vt]), float(self._r[self._vp])
+        # r is sparse (the table and the first story only): keep the nonzero entries
+        self._r_nz = [(int(k), float(self._r[k])) for k in np.flatnonzero(self._r)
+                      if k != self._vp]
         self.moving_mass = float(M[self._vt, self._vt])
         w = 2 * np.pi * cfg.rig.servo_bandwidth_hz
         self._servo_kp = self.moving_mass * w * w
@@ -312,6 +315,7 @@ class MuJoCoRig:
         self._xg = self._vg = 0.0
         self._events: list[dict] = []
         self._open = None
+        self._steps, self._sampled_at = 0, -1
         mujoco.mj_forward(m, d)
         if self.table_mode == "ideal":
             self._ctrl[self._u_table] = self._ideal_table_force(float(a_g0), 0.0)
@@ -337,6 +341,7 @@ class MuJoCoRig:
                                    - self._servo_kd * self._qvel[self._vt])
         mujoco.mj_step2(self.model, self.data)
         mujoco.mj_step1(self.model, self.data)
+        self._steps += 1
         self._measure()
         if self._stops:
             s = self._qpos[self._qp]
@@ -351,6 +356,8 @@ class MuJoCoRig:
         ``force`` [N]: the load cell; ``stroke`` [m]: the piston LVDT. The arrays are
         overwritten by the next sample (copy them to keep them).
         """
+        if self._sampled_at == self._steps:
+            return self._sample
         np.cumsum(self._story_q, out=self._u)
         np.cumsum(self._story_v, out=self._v)
         np.take(self._sd, self._s_accel, out=self._a)
@@ -359,8 +366,10 @@ class MuJoCoRig:
         if self._noisy:
             self._a += self._noise[1:n + 1]
             table += self._noise[0]
-        return (self._u, self._v, self._a, float(table), self._force,
-                float(self._sd[self._s_piston] + self._noise[n + 2]))
+        self._sample = (self._u, self._v, self._a, float(table), self._force,
+                        float(self._sd[self._s_piston] + self._noise[n + 2]))
+        self._sampled_at = self._steps
+        return self._sample
 
     # ---- what happened ------------------------------------------------------------------------
     def end_stop_events(self) -> list[dict]:
@@ -394,8 +403,10 @@ class MuJoCoRig:
     # ---- internals ----------------------------------------------------------------------------
     def _ideal_table_force(self, accel: float, f: float) -> float:
         """Table force [N] that gives the table the acceleration ``accel`` this step."""
-        r = self._r
-        free = float(r @ self._passive) - float(r @ self._bias) - self._r_piston * f
+        passive, bias = self._passive, self._bias
+        free = -self._r_piston * f
+        for k, rk in self._r_nz:
+            free += rk * (passive[k] - bias[k])
         return (accel - free) / self._r_table
 
     def _measure(self) -> None:
