@@ -103,6 +103,38 @@ class CouplingLoop:
             raise ValueError("a compensator makes no sense with exact (no-lag) coupling")
         self.compensator = compensator
 
+    def begin(self, ground_accel_fast: np.ndarray, dt: float) -> Histories:
+        """Validate the motion, reset every part, allocate and record the state at rest."""
+        S = self.substeps
+        ag_fast = np.asarray(ground_accel_fast, dtype=float)
+        if (len(ag_fast) - 1) % S or len(ag_fast) < S + 1:
+            raise ValueError("ground motion length must be N * substeps + 1 samples, N >= 1")
+        N = (len(ag_fast) - 1) // S
+        H = _allocate(N, S, self.rig.n_floors + self.comp.sub.ndof, dt)
+        H.ground_accel[:] = ag_fast[::S]
+        self.rig.reset(ag_fast[0])
+        self.controller.reset()
+        self._clamped_at_check = 0
+        if self.compensator is not None:
+            self.compensator.reset()
+        self._record(H, 0, self.comp.reset(self.rig.sample()[2][-1]), 0.0, 0.0)
+        return H
+
+    def reference(self, H: Histories, n: int) -> float:
+        """The force reference held over structural step ``n -> n+1``."""
+        r = H.base_shear[n]
+        if self.compensator is not None:
+            r = self.compensator.step(r, H.achieved_force[n])
+        return r
+
+    def finish_step(self, H: Histories, n: int, reference: float, command: float) -> None:
+        """After the physics samples of step ``n -> n+1``: the computational step, the
+        record of ``t_{n+1}`` and the divergence check."""
+        shear = self.comp.step(self.rig.sample()[2][-1])
+        self._record(H, n + 1, shear, reference, command)
+        if (n + 1) % self.CHECK_EVERY == 0:
+            self._check(H, n + 1)
+
     def run(self, ground_accel_fast: np.ndarray, dt: float, progress=None) -> Histories:
         """Run over a ground motion sampled at the physics rate.
 
@@ -115,30 +147,14 @@ class CouplingLoop:
         progress : callable(int) or None
             Called with the number of structural steps done, every 1000 steps.
         """
-        S = self.substeps
+        H = self.begin(ground_accel_fast, dt)
         ag_fast = np.asarray(ground_accel_fast, dtype=float)
-        if (len(ag_fast) - 1) % S:
-            raise ValueError("ground motion length must be N * substeps + 1 samples")
-        N = (len(ag_fast) - 1) // S
+        S, N = self.substeps, len(H.t) - 1
         rig, ctrl, comp = self.rig, self.controller, self.comp
-        nexp, ncomp = rig.n_floors, comp.sub.ndof
-        nfl = nexp + ncomp
-        H = _allocate(N, S, nfl, dt)
-        H.ground_accel[:] = ag_fast[::S]
-
-        rig.reset(ag_fast[0])
-        ctrl.reset()
-        self._clamped_at_check = 0
-        compensator = self.compensator
-        if compensator is not None:
-            compensator.reset()
-        self._record(H, 0, comp.reset(rig.sample()[2][-1]), 0.0, 0.0)
         exact = self.delay_steps == 0
         ref_fast, force_fast, cmd_fast = H.reference_fast, H.force_fast, H.command_fast
         for n in range(N):
-            r = H.base_shear[n]
-            if compensator is not None:
-                r = compensator.step(r, H.achieved_force[n])
+            r = self.reference(H, n)
             k0 = n * S
             if exact:
                 a_t = ag_fast[k0 + S]
@@ -153,19 +169,14 @@ class CouplingLoop:
             else:
                 for s in range(S):
                     k = k0 + s
-                    y = rig.load_cell()
-                    u = ctrl.step(r, y)
+                    u = ctrl.step(r, rig.load_cell())
                     rig.step(u, ag_fast[k + 1])
                     ref_fast[k + 1] = r
                     cmd_fast[k + 1] = u
                     force_fast[k + 1] = rig.load_cell()
-            a_gc = rig.sample()[2][-1]
-            shear = comp.step(a_gc)
-            self._record(H, n + 1, shear, r, u)
-            if (n + 1) % self.CHECK_EVERY == 0:
-                self._check(H, n + 1)
-                if progress is not None and (n + 1) % 1000 == 0:
-                    progress(n + 1)
+            self.finish_step(H, n, r, u)
+            if progress is not None and (n + 1) % 1000 == 0:
+                progress(n + 1)
         if progress is not None:
             progress(N)
         return H

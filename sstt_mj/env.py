@@ -1,0 +1,116 @@
+"""A ``dm_env`` environment over the rig and the coupling loop (dm_control ``rl.control``).
+
+One environment step is one physics sample (4 kHz in the paper case). The action is the
+valve command [V]; observations are what the force controller of a real rig sees: the
+reference force and the measured force [N], the piston stroke [m] and the absolute
+accelerations of the experimental floors [m/s^2]. The reward is the negative squared
+tracking error in kN^2. A controller with ``step(reference, measurement) -> command``
+drives it through :func:`act`, and the same controller object runs unchanged in
+:class:`~sstt_mj.coupling.CouplingLoop`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from dm_control.rl import control
+from dm_env import specs
+
+from .stepper import SteppedLoop
+
+COMMAND_BOUND_V = 1.0e4
+"""Action bound when the configuration sets no valve command limit [V]."""
+
+
+class SubstructurePhysics(control.Physics):
+    """dm_control Physics wrapping a :class:`SteppedLoop`."""
+
+    def __init__(self, stepped: SteppedLoop):
+        self.stepped = stepped
+        self._command = 0.0
+
+    def step(self, n_sub_steps: int = 1) -> None:
+        for _ in range(n_sub_steps):
+            if self.stepped.done:
+                return
+            self.stepped.step(self._command)
+
+    def set_control(self, control_value) -> None:
+        self._command = float(np.asarray(control_value).reshape(-1)[0])
+
+    def time(self) -> float:
+        return self.stepped.time
+
+    def timestep(self) -> float:
+        return self.stepped.dt / self.stepped.loop.substeps
+
+    def reset(self) -> None:
+        self.stepped.reset()
+        self._command = 0.0
+
+    def after_reset(self) -> None:
+        pass
+
+    def check_divergence(self) -> None:
+        if not np.isfinite(self.stepped.measured_force()):
+            raise control.PhysicsError("the measured force is not finite")
+
+    # named accessors ------------------------------------------------------------------
+    def reference_force(self) -> float:
+        return self.stepped.reference
+
+    def measured_force(self) -> float:
+        return self.stepped.measured_force()
+
+    def stroke(self) -> float:
+        return float(self.stepped.loop.rig.sample()[5])
+
+    def floor_accelerations(self) -> np.ndarray:
+        return np.array(self.stepped.loop.rig.sample()[2], dtype=float)
+
+
+class ForceTrackingTask(control.Task):
+    """Track the computational base shear with the valve command."""
+
+    def __init__(self, command_bound: float):
+        self.command_bound = float(command_bound)
+
+    def initialize_episode(self, physics) -> None:
+        pass
+
+    def before_step(self, action, physics) -> None:
+        physics.set_control(action)
+
+    def action_spec(self, physics):
+        b = self.command_bound
+        return specs.BoundedArray((1,), np.float64, -b, b, name="valve_command")
+
+    def get_observation(self, physics) -> dict:
+        return {"reference_force": np.array([physics.reference_force()]),
+                "measured_force": np.array([physics.measured_force()]),
+                "stroke": np.array([physics.stroke()]),
+                "floor_accelerations": physics.floor_accelerations()}
+
+    def get_reward(self, physics) -> float:
+        e = (physics.reference_force() - physics.measured_force()) / 1e3
+        return -float(e * e)
+
+    def get_termination(self, physics):
+        return 0.0 if physics.stepped.done else None
+
+
+def make_environment(cfg) -> control.Environment:
+    """The environment of a run configuration (its motion, rig, interface, compensator)."""
+    from .simulation import build_loop, building_from, physics_samples, prepare_motion
+
+    it = cfg.integration
+    motion, _ = prepare_motion(cfg)
+    loop = build_loop(cfg, building_from(cfg))
+    stepped = SteppedLoop(loop, physics_samples(motion, it.dt_s, it.substeps), it.dt_s)
+    task = ForceTrackingTask(cfg.interface.command_limit_v or COMMAND_BOUND_V)
+    return control.Environment(SubstructurePhysics(stepped), task, n_sub_steps=1)
+
+
+def act(controller, observation) -> np.ndarray:
+    """The action of a ``step(reference, measurement)`` controller for an observation."""
+    return np.array([controller.step(float(observation["reference_force"][0]),
+                                     float(observation["measured_force"][0]))])
