@@ -56,8 +56,17 @@ class StateSpaceFilter:
         self.C = np.array(C, dtype=np.float64).reshape(n)
         self.D = float(np.asarray(D, dtype=np.float64).reshape(-1)[0])
         self.rate_hz = float(rate_hz)
-        self.x = np.zeros(n)
-        self._tmp = np.zeros(n)
+        # One product a sample: [x+; y; C x+] = M [x; u], with M = [[A, B], [C, D], [CA, CB]]
+        self._M = np.vstack([np.column_stack([self.A, self.B]), np.append(self.C, self.D),
+                             np.append(self.C @ self.A, self.C @ self.B)])
+        self._xu = np.zeros(n + 1)
+        self._out = np.zeros(n + 2)
+        self._n = n
+
+    @property
+    def x(self) -> np.ndarray:
+        """The state (a view)."""
+        return self._xu[: self._n]
 
     @classmethod
     def from_lti(cls, sys, rate_hz: float, method: str = "tustin") -> "StateSpaceFilter":
@@ -66,12 +75,12 @@ class StateSpaceFilter:
         return cls(d.A, d.B, d.C, d.D, rate_hz)
 
     def to_lti(self) -> ct.StateSpace:
-        n = len(self.x)
+        n = self._n
         return ct.ss(self.A, self.B.reshape(n, 1), self.C.reshape(1, n), [[self.D]],
                      1.0 / self.rate_hz)
 
     def reset(self) -> None:
-        self.x[:] = 0.0
+        self._xu[:] = 0.0
 
     def output(self, u: float) -> float:
         """``y = C x + D u`` at the current state (does not advance)."""
@@ -79,11 +88,20 @@ class StateSpaceFilter:
 
     def step(self, u: float) -> float:
         """Output for input ``u`` at this sample, then advance the state one sample."""
-        y = float(self.C @ self.x) + self.D * u
-        np.dot(self.A, self.x, out=self._tmp)
-        self._tmp += self.B * u
-        self.x, self._tmp = self._tmp, self.x
-        return y
+        n, xu, out = self._n, self._xu, self._out
+        xu[n] = u
+        np.dot(self._M, xu, out=out)
+        xu[:n] = out[:n]
+        return float(out[n])
+
+    def advance(self, u: float) -> float:
+        """Advance one sample under ``u`` and return ``C x`` of the new state (the output
+        of a strictly proper system at the next sample)."""
+        n, xu, out = self._n, self._xu, self._out
+        xu[n] = u
+        np.dot(self._M, xu, out=out)
+        xu[:n] = out[:n]
+        return float(out[n + 1])
 
     def to_dict(self) -> dict:
         return {"A": self.A.tolist(), "B": self.B.tolist(), "C": self.C.tolist(),

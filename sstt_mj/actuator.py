@@ -99,8 +99,7 @@ class IdentifiedActuator:
 
     def step(self, command: float) -> float:
         """Advance one physics sample under ``command``; returns the force at its end."""
-        self.filt.step(self.delay(command))
-        raw = float(self.filt.C @ self.filt.x)
+        raw = self.filt.advance(self.delay(command))
         self.force = _clamp(raw, self.force_capacity)
         if self.force != raw:
             self.clamped_samples += 1
@@ -110,4 +109,4 @@ class IdentifiedActuator:
 def _clamp(value: float, limit: float | None) -> float:
     if limit is None:
         return float(value)
-    return float(np.clip(value, -limit, limit))
+    return float(min(max(value, -limit), limit))  # plain floats: np.clip costs ~2.5 us

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
+import os
 import re
 import sys
 from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering; before mujoco is imported
 
 from .config import ConfigError, RunConfig
 from .coupling import UnstableRunError
@@ -35,7 +38,15 @@ def _parser() -> argparse.ArgumentParser:
                    help="lag of the base shear in structural steps (paper: 1)")
     r.add_argument("--reading", choices=["corrected", "literal"],
                    help="reading of Eqn 3.2's garbled coefficient")
-    r.add_argument("--rig", help="experimental substructure (twin)")
+    r.add_argument("--rig", choices=["twin", "mujoco"],
+                   help="experimental substructure: the numerical twin (default) or the "
+                        "MuJoCo rig")
+    r.add_argument("--table", choices=["ideal", "servo"], help="MuJoCo rig's table drive")
+    r.add_argument("--no-end-stops", action="store_true",
+                   help="MuJoCo rig without end stops (the stroke demand is still reported)")
+    r.add_argument("--compensator", choices=["none", "polynomial", "feedforward", "adaptive"],
+                   help="delay/lag compensation of the interface force")
+    r.add_argument("--added-delay", type=float, help="extra command delay [s] (plant mismatch)")
     r.add_argument("--out", type=Path, help="output folder (default: runs/<time>_<motion>)")
     r.add_argument("--no-recording", action="store_true",
                    help="do not write the rerun recording (recording.rrd)")
@@ -46,6 +57,16 @@ def _parser() -> argparse.ArgumentParser:
     rp.add_argument("--print", dest="print_only", action="store_true",
                     help="print what the recording holds instead of opening it")
     rp.add_argument("--port", type=int, default=9090, help="web viewer port (headless)")
+
+    rd = sub.add_parser("render", help="offscreen video (MP4) of a run on the MuJoCo rig")
+    rd.add_argument("folder", type=Path)
+    rd.add_argument("--out", type=Path, help="video file (default FOLDER/render.mp4)")
+    rd.add_argument("--fps", type=int, default=30)
+    rd.add_argument("--magnification", type=float, default=20.0,
+                    help="factor on the story drifts (stroke drawn to scale)")
+    rd.add_argument("--size", default="640x480", help="WIDTHxHEIGHT in pixels")
+    rd.add_argument("--table", choices=["fixed", "integrated"], default="fixed",
+                    help="draw the table fixed or at its integrated displacement")
     return p
 
 
@@ -70,6 +91,10 @@ def _config_from_args(a) -> RunConfig:
     put("interface", "delay_steps", a.delay_steps)
     put("interface", "controller_reading", a.reading)
     put("rig", "kind", a.rig)
+    put("rig", "table", a.table)
+    put("rig", "end_stops", False if a.no_end_stops else None)
+    put("compensator", "kind", a.compensator)
+    put("interface", "added_delay_s", a.added_delay)
     return cfg.replace(**over) if over else cfg
 
 
@@ -139,10 +164,25 @@ def cmd_replay(a) -> int:
         return 0
 
 
+def cmd_render(a) -> int:
+    from .render import render_run
+
+    try:
+        width, height = (int(v) for v in a.size.lower().split("x"))
+    except ValueError:
+        raise ConfigError(f"--size must be WIDTHxHEIGHT, got {a.size!r}") from None
+    if not (a.folder / "histories.npz").exists():
+        raise ConfigError(f"{a.folder}: not a run folder (no histories.npz)")
+    out = render_run(a.folder, a.out, fps=a.fps, magnification=a.magnification,
+                     width=width, height=height, table=a.table)
+    print(f"sstt render: wrote {out}")
+    return 0
+
+
 def main(argv=None) -> int:
     a = _parser().parse_args(argv)
     try:
-        return {"run": cmd_run, "replay": cmd_replay}[a.command](a)
+        return {"run": cmd_run, "replay": cmd_replay, "render": cmd_render}[a.command](a)
     except (ConfigError, GroundMotionError) as exc:
         print(f"sstt: error: {exc}", file=sys.stderr)
         return 2

@@ -248,6 +248,7 @@ class MuJoCoRig:
         self.h = float(m.opt.timestep)
         self.physics_rate_hz = 1.0 / self.h
         self.table_mode = cfg.rig.table
+        self._ideal = self.table_mode == "ideal"
         self._stops = bool(cfg.rig.end_stops)
         self._stroke = float(cfg.cms.stroke_limit_m)
 
@@ -331,7 +332,7 @@ class MuJoCoRig:
         f = self.actuator.step(command)
         ctrl = self._ctrl
         ctrl[self._u_force] = -f
-        if self.table_mode == "ideal":
+        if self._ideal:
             ctrl[self._u_table] = self._ideal_table_force(table_accel, f)
         else:
             h = self.h

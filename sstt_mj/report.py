@@ -25,7 +25,7 @@ def warnings(cfg, summary: dict) -> list[str]:
     hits = rig.get("end_stop_hits", 0)
     if hits:
         out.append(f"The mass hit the end stops {hits} times (first at "
-                   f"{rig.get('first_hit_s', float('nan')):.3f} s, peak stop force "
+                   f"{rig.get('first_hit_time_s') or float('nan'):.3f} s, peak stop force "
                    f"{rig.get('peak_stop_force_n', float('nan')):.0f} N).")
     for name, n in (rig.get("mujoco_warnings") or {}).items():
         if n:

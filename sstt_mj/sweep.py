@@ -45,6 +45,7 @@ from .config import ConfigError, RunConfig
 
 SPEC_KEYS = ("base_config", "base", "grid", "points", "map")
 STATUSES = ("ok", "unstable", "error")
+BLAS_THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 # Result column -> path into RunResult.summary.
 METRICS: dict[str, tuple[str, ...]] = {
@@ -222,10 +223,15 @@ def load_spec(path) -> Spec:
     for key, values in grid.items():
         if not isinstance(values, list) or not values:
             raise SweepError(f"{path}: [grid] {key!r}: must be a non-empty list of values")
+    if "motion.file" in grid:
+        grid["motion.file"] = [_resolve_path(v, here) for v in grid["motion.file"]]
     table = data.get("points", [])
     if not isinstance(table, list) or not all(isinstance(p, dict) for p in table):
         raise SweepError(f"{path}: points must be an array of tables ([[points]])")
     points_table = [_flat(p, f"{path}: [[points]] #{i + 1}") for i, p in enumerate(table)]
+    for p in points_table:
+        if "motion.file" in p:
+            p["motion.file"] = _resolve_path(p["motion.file"], here)
     if not grid and not points_table:
         raise SweepError(f"{path}: nothing to run: give a [grid] or [[points]]")
 
@@ -366,9 +372,17 @@ def _run_local(todo: list[Point], workers: int) -> Iterator[tuple[Point, dict]]:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    ex = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+    # One BLAS thread per worker (as Dask's nannies do): the workers are the parallelism.
+    saved = {k: os.environ.get(k) for k in BLAS_THREADS}
+    os.environ.update({k: v or "1" for k, v in saved.items()})
     try:
+        ex = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
         futures = {ex.submit(run_point, p.config): p for p in todo}
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k)
+    try:
         for fut in as_completed(futures):
             try:
                 row = fut.result()

@@ -3,7 +3,8 @@
 ``map_rms.png`` shows the top-floor displacement RMS error (paper Eqn 4.1) and
 ``map_stroke.png`` the peak stroke demand of the controlled mass. In both, a hatched grey
 cell is a point where the run went unstable, a cell marked "error" failed, and a red
-outline marks a point whose stroke exceeds the actuator's limit (infeasible on the rig).
+outline marks a point whose stroke exceeds the actuator's limit (infeasible on the rig)
+and "F sat." a point where the actuator reached its force capacity without diverging.
 When the sweep has other axes too, a cell shows the worst case over them.
 """
 
@@ -42,7 +43,8 @@ def cell_table(df: pd.DataFrame, x: str, y: str, metric: str) -> dict:
     -------
     dict
         ``xs``, ``ys`` (sorted values), ``value`` (worst ``metric`` of the cell's ok runs,
-        NaN if none), ``unstable``, ``error``, ``beyond`` (stroke > limit) boolean arrays
+        NaN if none), ``unstable``, ``error``, ``beyond`` (stroke > limit) and
+        ``saturated`` (force capacity reached) boolean arrays
         of shape (len(ys), len(xs)), ``per_cell`` (most runs in one cell) and ``limit``.
     """
     for col in (x, y):
@@ -53,7 +55,7 @@ def cell_table(df: pd.DataFrame, x: str, y: str, metric: str) -> dict:
     xs, ys = np.sort(df[x].unique()), np.sort(df[y].unique())
     shape = (len(ys), len(xs))
     value = np.full(shape, np.nan)
-    unstable, error, beyond = (np.zeros(shape, bool) for _ in range(3))
+    unstable, error, beyond, saturated = (np.zeros(shape, bool) for _ in range(4))
     per_cell = 1
     for (xv, yv), g in df.groupby([x, y]):
         j, i = np.searchsorted(xs, xv), np.searchsorted(ys, yv)
@@ -64,9 +66,10 @@ def cell_table(df: pd.DataFrame, x: str, y: str, metric: str) -> dict:
         if not ok.empty:
             value[i, j] = ok[metric].max()
             beyond[i, j] = (ok["stroke_peak_mm"] > ok["stroke_limit_mm"]).any()
+            saturated[i, j] = (ok["force_clamped_samples"] > 0).any()
     limit = df["stroke_limit_mm"].dropna()
     return dict(xs=xs, ys=ys, value=value, unstable=unstable, error=error, beyond=beyond,
-                per_cell=per_cell, limit=float(limit.iloc[0]) if len(limit) else np.nan)
+                saturated=saturated, per_cell=per_cell, limit=float(limit.iloc[0]) if len(limit) else np.nan)
 
 
 def _draw(cells: dict, x: str, y: str, label: str, title: str, path: Path) -> Path:
@@ -84,8 +87,7 @@ def _draw(cells: dict, x: str, y: str, label: str, title: str, path: Path) -> Pa
         norm = LogNorm(finite.min(), finite.max())
     nx, ny = len(cells["xs"]), len(cells["ys"])
     fig, ax = plt.subplots(figsize=(1.1 * nx + 3.2, 0.7 * ny + 2.8), layout="constrained")
-    cmap = plt.get_cmap("viridis").copy()
-    cmap.set_bad("white")
+    cmap = plt.get_cmap("viridis").with_extremes(bad="white")
     im = ax.imshow(np.ma.masked_invalid(v), origin="lower", aspect="auto", cmap=cmap,
                    norm=norm)
     fig.colorbar(im, ax=ax, label=label)
@@ -99,7 +101,8 @@ def _draw(cells: dict, x: str, y: str, label: str, title: str, path: Path) -> Pa
                 ax.text(j, i, "error", ha="center", va="center", fontsize=7, color="red")
             elif np.isfinite(v[i, j]):
                 dark = norm(v[i, j]) < 0.5
-                ax.text(j, i, f"{v[i, j]:.3g}", ha="center", va="center", fontsize=7,
+                sat = "\nF sat." if cells["saturated"][i, j] else ""
+                ax.text(j, i, f"{v[i, j]:.3g}{sat}", ha="center", va="center", fontsize=7,
                         color="white" if dark else "black")
             if cells["beyond"][i, j]:
                 ax.add_patch(Rectangle((j - 0.46, i - 0.46), 0.92, 0.92, fill=False,
@@ -114,8 +117,9 @@ def _draw(cells: dict, x: str, y: str, label: str, title: str, path: Path) -> Pa
     limit = cells["limit"]
     ax.legend(handles=[
         Patch(facecolor="0.8", edgecolor="0.35", hatch="xx", label="unstable"),
-        Patch(fill=False, edgecolor="red", lw=2, label=f"stroke > ±{limit:g} mm")],
-        loc="upper center", bbox_to_anchor=(0.5, -0.12 - 0.5 / (ny + 2)), ncol=2, fontsize=8,
+        Patch(fill=False, edgecolor="red", lw=2, label=f"stroke > ±{limit:g} mm"),
+        Patch(fill=False, edgecolor="none", label="F sat.: force capacity reached")],
+        loc="upper center", bbox_to_anchor=(0.5, -0.12 - 0.5 / (ny + 2)), ncol=3, fontsize=8,
         frameon=False)
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -4,17 +4,23 @@ Every test that steps MuJoCo runs with autoreset disabled (rig.xml) and fails on
 MuJoCo warning (``data.warning[i].number`` all zero at the end).
 """
 
-import mujoco
-import numpy as np
-import pytest
-import scipy.linalg
+import os
 
-from sstt_mj.actuator import IdealActuator
-from sstt_mj.config import RunConfig
-from sstt_mj.default_motion import default_motion
-from sstt_mj.metrics import rms_error_percent
-from sstt_mj.mujoco_rig import MuJoCoRig, build_model, build_spec
-from sstt_mj.simulation import building_from, physics_samples, run
+os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported: offscreen rendering
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+import scipy.linalg  # noqa: E402
+
+from sstt_mj.actuator import IdealActuator  # noqa: E402
+from sstt_mj.config import RunConfig  # noqa: E402
+from sstt_mj.default_motion import default_motion  # noqa: E402
+from sstt_mj.metrics import rms_error_percent  # noqa: E402
+from sstt_mj.mujoco_rig import MuJoCoRig, build_model, build_spec  # noqa: E402
+from sstt_mj.reference import entire_response  # noqa: E402
+from sstt_mj.simulation import (build_loop, building_from, physics_samples,  # noqa: E402
+                                prepare_motion)
 
 PAPER = RunConfig()
 
@@ -249,12 +255,21 @@ def test_servo_table_tracks_with_visible_error():
 
 # ---- against the twin and the entire structure ------------------------------------------------
 def _pair(**over):
-    out = {}
+    """The same configuration on the twin and on the MuJoCo rig (stops off): the histories
+    of both and the entire-structure reference (what simulation.run does, keeping the rig
+    to check its warnings)."""
+    out = []
     for kind in ("twin", "mujoco"):
         cfg = PAPER.replace(**{k: dict(v) for k, v in over.items()})
         cfg = cfg.replace(rig={"kind": kind, "end_stops": False})
-        out[kind] = run(cfg)
-    return out["twin"], out["mujoco"]
+        b, it = building_from(cfg), cfg.integration
+        motion, _ = prepare_motion(cfg)
+        loop = build_loop(cfg, b)
+        H = loop.run(physics_samples(motion, it.dt_s, it.substeps), it.dt_s)
+        if kind == "mujoco":
+            assert_no_warnings(loop.rig.data)
+        out.append(H)
+    return out[0], out[1], entire_response(b, out[0].ground_accel, it.dt_s, it.gamma, it.beta)
 
 
 def test_ideal_interface_matches_twin():
@@ -267,10 +282,10 @@ def test_ideal_interface_matches_twin():
     Stops are off: with an ideal force the free mass wanders 0.45 m (the twin has no stops).
     """
     for dt, tol in ((0.001, 4.0), (0.00025, 1.0)):
-        twin, mj = _pair(motion={"duration_s": 5.0}, interface={"model": "ideal"},
-                         integration={"dt_s": dt})
+        twin, mj, _ = _pair(motion={"duration_s": 5.0}, interface={"model": "ideal"},
+                            integration={"dt_s": dt})
         for q in ("u", "a_abs"):
-            e = rms_error_percent(getattr(twin.histories, q), getattr(mj.histories, q))
+            e = rms_error_percent(getattr(twin, q), getattr(mj, q))
             assert np.all(e < tol), (dt, q, e)
 
 
@@ -279,11 +294,10 @@ def test_cms_pipeline_against_entire_structure():
     the MuJoCo rig's top-floor Eqn 4.1 errors against the entire structure are finite and
     within 0.5 percentage point of the twin's (measured 18.2 % both, 0.005 pt apart; the
     smooth actuator force makes the two rigs agree to 0.13 %)."""
-    twin, mj = _pair(motion={"duration_s": 10.0})
-    E = twin.entire
+    twin, mj, E = _pair(motion={"duration_s": 10.0})
     for q, e_ref in (("u", E.u), ("v", E.v), ("a_abs", E.a_abs)):
-        e_twin = rms_error_percent(e_ref, getattr(twin.histories, q))[-1]
-        e_mj = rms_error_percent(e_ref, getattr(mj.histories, q))[-1]
+        e_twin = rms_error_percent(e_ref, getattr(twin, q))[-1]
+        e_mj = rms_error_percent(e_ref, getattr(mj, q))[-1]
         assert np.isfinite(e_mj) and abs(e_mj - e_twin) < 0.5, (q, e_twin, e_mj)
 
 
@@ -358,3 +372,23 @@ def test_sensor_noise_seeded_and_sized():
     assert not np.any(clean)  # at rest, noise-free: every reading is exactly zero
     rms = np.sqrt(np.mean((a - clean) ** 2, axis=0))
     np.testing.assert_allclose(rms, [0.05, 0.05, 2.0, 1e-4], rtol=0.015)
+
+
+# ---- rendering --------------------------------------------------------------------------------
+def test_render_run_writes_frames(tmp_path):
+    """A 1 s run folder renders offscreen (EGL) to a video or PNG frames, with the
+    magnification written beside it."""
+    render = pytest.importorskip("sstt_mj.render")
+    PAPER.save(tmp_path / "config.toml")
+    t = np.arange(1001) * 1e-3
+    u = 0.01 * np.sin(2 * np.pi * 2.5 * t)[:, None] * np.arange(1, 7)
+    np.savez(tmp_path / "histories.npz", t=t, u=u, stroke=0.05 * np.sin(t),
+             table_accel=np.sin(t), ground_accel=np.sin(t))
+    try:
+        out = render.render_run(tmp_path, fps=4, width=160, height=120, magnification=5.0)
+    except Exception as exc:  # no EGL on this machine
+        pytest.skip(f"offscreen rendering unavailable: {exc}")
+    assert out.exists()
+    if out.is_dir():
+        assert len(list(out.glob("frame_*.png"))) == 5
+    assert "5x" in (out.parent / "render_info.txt").read_text()

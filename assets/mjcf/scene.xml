@@ -20,6 +20,6 @@
     <geom name="lab_floor" type="plane" size="6 6 0.05" material="grid"
           contype="0" conaffinity="0"/>
     <!-- looks along +y at the rig, world x to the right -->
-    <camera name="side" pos="0.2 -3.6 1.1" xyaxes="1 0 0 0 0.17 1" fovy="45"/>
+    <camera name="side" pos="0.1 -2.8 0.95" xyaxes="1 0 0 0 0.1 1" fovy="45"/>
   </worldbody>
 </mujoco>

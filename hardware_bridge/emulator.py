@@ -1,0 +1,194 @@
+"""``sstt rig-emulator``: a real-time target in a process, behind the UDP protocol.
+
+The emulator owns a :class:`~hardware_bridge.target.TargetEngine` (MuJoCo rig or numerical
+twin, and the ForceController loaded from its plain controller file) and serves exactly one
+peer. Per STEP datagram it runs the step's 4 physics samples (the 4 kHz force loop) and
+answers with a SAMPLE; it is slaved to the host's 1 kHz clock and never runs ahead of real
+time (step ``n`` is not started before ``n - 1`` structural steps after the RESET).
+
+Sequencing (counted in ``counts``):
+
+* ``seq == last``: a duplicate (the host retransmitted, or the network doubled it): the
+  cached reply is sent again, the rig is not stepped again;
+* ``seq < last``: an old, reordered datagram: ignored;
+* ``seq > last + 1``: a gap (only possible in the host's safe-state ramp, which does not
+  wait for lost replies): stepped, counted.
+
+Watchdog: no valid datagram from the peer for ``watchdog_s`` while running -> the valve
+command is ramped to zero in real time, a STATUS (WATCHDOG | STOPPED) goes to the peer and
+the emulator stops. After any stop it lingers ``linger_s`` answering the peer with that
+STATUS, then exits. Every wait is bounded (``idle_timeout_s``, ``max_run_s``).
+"""
+
+from __future__ import annotations
+
+import select
+import socket
+import time
+
+from .protocol import Cmd, MsgType, Receiver, Status, encode
+from .target import TargetEngine
+
+EXIT_OK, EXIT_IDLE, EXIT_WATCHDOG, EXIT_ESTOP, EXIT_LIMIT, EXIT_TIME = 0, 5, 3, 4, 6, 7
+
+
+class RigEmulator:
+    """A target engine served over UDP to one peer.
+
+    Parameters
+    ----------
+    engine : TargetEngine
+    peer : (host, port)
+        The only address datagrams are accepted from.
+    bind : (host, port)
+        Where to listen (loopback by default; port 0 picks a free one, see ``address``).
+    dt : float
+        Structural step [s] (the host's RESET must agree).
+    watchdog_s, linger_s, idle_timeout_s, max_run_s : float
+        Watchdog, time answering after a stop, longest wait for the first RESET, longest
+        session [s].
+    pace : bool
+        Do not run ahead of real time.
+    log : callable(str)
+        Where messages go (stderr in the CLI).
+    """
+
+    def __init__(self, engine: TargetEngine, peer, bind=("127.0.0.1", 0), dt: float = 1e-3,
+                 watchdog_s: float = 0.1, linger_s: float = 1.0, idle_timeout_s: float = 30.0,
+                 max_run_s: float = 600.0, pace: bool = True, log=print):
+        self.engine, self.dt = engine, float(dt)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(bind)
+        self.address = self.sock.getsockname()
+        self.rx = Receiver(peer)
+        self.counts = self.rx.counts
+        self.watchdog_s, self.linger_s = float(watchdog_s), float(linger_s)
+        self.idle_timeout_s, self.max_run_s = float(idle_timeout_s), float(max_run_s)
+        self.pace, self.log = pace, log
+        self.message, self.exit_code, self.steps = "", EXIT_OK, 0
+
+    # ---- replies ----------------------------------------------------------------------------
+    def _reply(self, mtype, ack: int, host_ns: int, sample) -> bytes:
+        data = encode(mtype, self.steps, sample.payload(), ack=ack, host_ns=host_ns,
+                      target_ns=time.monotonic_ns(), flags=sample.status)
+        self.sock.sendto(data, self.rx.peer)
+        return data
+
+    def _finish(self, message: str, code: int, ack: int, host_ns: int) -> None:
+        self.message, self.exit_code = message, code
+        self._last = (MsgType.STATUS, self.engine.sample())
+        self._reply(MsgType.STATUS, ack, host_ns, self._last[1])
+        self.log(message)
+
+    # ---- the loop ---------------------------------------------------------------------------
+    def serve(self) -> int:
+        """Serve one session; returns the exit code (0 after a STOP from the host)."""
+        eng = self.engine
+        t_start = time.monotonic()
+        state, last_seq, last_rx, t_reset, t_linger = "idle", -1, t_start, t_start, 0.0
+        self._last, last_ack = None, 0
+        while True:
+            now = time.monotonic()
+            if now - t_start > self.max_run_s and state != "stopped":
+                eng.stop(f"session longer than {self.max_run_s:g} s", pace=self.pace)
+                self._finish(eng.reason, EXIT_TIME, last_ack, 0)
+                state, t_linger = "stopped", time.monotonic() + self.linger_s
+            if state == "idle":
+                wait = t_start + self.idle_timeout_s - now
+            elif state == "running":
+                wait = last_rx + self.watchdog_s - now
+            else:
+                wait = t_linger - now
+            r = select.select([self.sock], [], [], max(0.0, wait))[0] if wait > 0 else []
+            if not r:
+                if state == "idle":
+                    self.message = (f"no RESET from {self.rx.peer[0]}:{self.rx.peer[1]} "
+                                    f"within {self.idle_timeout_s:g} s")
+                    self.log(self.message)
+                    return EXIT_IDLE
+                if state == "running":
+                    ms = self.watchdog_s * 1e3
+                    eng.stop(f"watchdog: no packet from the host for {ms:.0f} ms",
+                             Status.WATCHDOG, pace=self.pace)
+                    self._finish(f"watchdog: no packet from the host for {ms:.0f} ms; valve "
+                                 f"command ramped to zero over {eng.ramp_s:g} s; stopped",
+                                 EXIT_WATCHDOG, last_ack, 0)
+                    state, t_linger = "stopped", time.monotonic() + self.linger_s
+                    continue
+                return self.exit_code
+            try:
+                data, addr = self.sock.recvfrom(4096)
+            except OSError:
+                self.counts["recv_error"] += 1
+                continue
+            msg = self.rx.accept(data, addr)
+            if msg is None:
+                continue
+            if state == "running":
+                last_rx = time.monotonic()
+            if state == "stopped":  # answer everything with the final status
+                self._reply(MsgType.STATUS, msg.seq, msg.host_ns, self._last[1])
+                continue
+            if msg.seq == last_seq and self._last is not None:
+                self.counts["duplicate"] += 1
+                self._reply(self._last[0], msg.seq, msg.host_ns, self._last[1])
+                continue
+            if msg.seq < last_seq:
+                self.counts["old"] += 1
+                continue
+            if msg.type == MsgType.RESET:
+                a_g0, dt, substeps = (msg.payload + (0.0, 0.0, 0.0))[:3]
+                if len(msg.payload) != 3 or abs(dt - self.dt) > 1e-12 \
+                        or int(substeps) != eng.substeps:
+                    self.counts["bad_reset"] += 1
+                    eng.estop("refused RESET")
+                    self._finish(f"refused RESET: host runs dt = {dt:g} s x {substeps:g} "
+                                 f"samples, this target {self.dt:g} s x {eng.substeps}",
+                                 EXIT_LIMIT, msg.seq, msg.host_ns)
+                    state, t_linger = "stopped", time.monotonic() + self.linger_s
+                    continue
+                self._last = (MsgType.SAMPLE, eng.reset(a_g0))
+                state, last_seq, last_ack = "running", msg.seq, msg.seq
+                t_reset = last_rx = time.monotonic()
+                self._reply(MsgType.SAMPLE, msg.seq, msg.host_ns, self._last[1])
+                continue
+            if state != "running":
+                self.counts["not_running"] += 1
+                continue
+            if msg.seq > last_seq + 1:
+                self.counts["gap"] += 1
+            last_seq, last_ack = msg.seq, msg.seq
+            if msg.flags & Cmd.ESTOP:
+                eng.estop("emergency stop from the host")
+                self._finish("emergency stop from the host: valve command zero, stopped",
+                             EXIT_ESTOP, msg.seq, msg.host_ns)
+                state, t_linger = "stopped", time.monotonic() + self.linger_s
+                continue
+            if msg.type == MsgType.STOP or msg.flags & Cmd.STOP:
+                eng.stop("stop from the host")
+                self._finish(f"stopped by the host after {self.steps} steps", EXIT_OK,
+                             msg.seq, msg.host_ns)
+                state, t_linger = "stopped", time.monotonic() + self.linger_s
+                continue
+            if msg.type != MsgType.STEP or len(msg.payload) != 1 + eng.substeps:
+                self.counts["bad_step"] += 1
+                continue
+            if self.pace:
+                t_due = t_reset + self.steps * self.dt
+                if t_due > time.monotonic():
+                    time.sleep(t_due - time.monotonic())
+            sample = eng.step(msg.seq, msg.payload[0], msg.payload[1:])
+            self.steps += 1
+            if eng.stopped:
+                self._finish(eng.reason, EXIT_LIMIT, msg.seq, msg.host_ns)
+                state, t_linger = "stopped", time.monotonic() + self.linger_s
+                continue
+            self._last = (MsgType.SAMPLE, sample)
+            self._reply(MsgType.SAMPLE, msg.seq, msg.host_ns, sample)
+
+    def report(self) -> dict:
+        return {"message": self.message, "exit_code": self.exit_code, "steps": self.steps,
+                "rig": getattr(self.engine.rig, "name", "?"), "counts": dict(self.counts)}
+
+    def close(self) -> None:
+        self.sock.close()

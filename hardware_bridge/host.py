@@ -1,0 +1,326 @@
+"""The host runtime: a fixed-rate loop running the coupling loop against any rig.
+
+Per cycle (one structural step, 1 kHz for dt = 1 ms)::
+
+    wait for t0 + n dt                         (absolute schedule; lateness recorded)
+    r = R_{i+1}(t_n)                           computational base shear, one step old
+    check r, its rate and the table targets    BEFORE sending (SafetyLimits)
+    rig.write(STEP n+1: r, a_table[4])         the target runs the 4 kHz force loop
+    sample = rig.read(timeout)                 separation-floor acceleration, force, ...
+    check the sample (stroke, force, valve command, status flags)
+    R_{i+1}(t_{n+1}) = computational.step(a_gc)
+    log the cycle                              (blocks of ``block_cycles`` records)
+
+Which is :class:`sstt_mj.coupling.CouplingLoop` split at the network: the same arithmetic in
+the same order, so a bridged run agrees with the in-process one to the bit.
+
+Safe state: any violation, a missing sample (watchdog: none within ``sample_timeout_s``),
+the target reporting a limit or an end stop, or the end of the motion -> the reference force
+is ramped linearly from the last value sent to zero over ``ramp_s`` (longer if the force
+rate limit needs it; the table targets ramp to zero too), then STOP is sent. An emergency
+stop (:meth:`HostRuntime.emergency_stop`, or SIGINT while running) sends an E-STOP at once.
+Late cycles are never skipped (every structural step must be computed); the loop keeps its
+absolute schedule and catches up when later cycles are quicker.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import threading
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .cyclelog import CycleLog
+from .protocol import Cmd, Status
+from .rigs import RigInterface, StepCommand
+from .safety import SafetyLimits
+
+COLUMNS = ("cycle", "t_s", "lateness_s", "work_s", "rtt_s", "state", "reference_n",
+           "table_accel_m_s2", "sep_accel_m_s2", "force_n", "stroke_m", "command_v",
+           "top_disp_m", "base_shear_n", "status_flags")
+RUN, RAMP, STOPPED, ESTOP = 0, 1, 2, 3
+STATE_NAMES = {RUN: "running", RAMP: "ramping to zero", STOPPED: "stopped", ESTOP: "e-stopped"}
+_BAD_STATUS = {Status.END_STOP: "the target reports the stroke at its end stop",
+               Status.LIMIT: "the target reports a limit",
+               Status.WATCHDOG: "the target's watchdog fired",
+               Status.ESTOP: "the target is e-stopped",
+               Status.STOPPED: "the target stopped"}
+
+
+class Pacer:
+    """Absolute-schedule pacing: cycle ``n`` starts at ``t0 + n period``.
+
+    Sleeps until ``spin_s`` before the start, then spins (``time.sleep`` alone overshoots
+    by 50-100 us on Linux). ``paced=False`` runs as fast as possible.
+    """
+
+    def __init__(self, period_s: float, paced: bool = True, spin_s: float = 1.5e-4):
+        self.period, self.paced, self.spin = float(period_s), paced, float(spin_s)
+        self.t0 = time.perf_counter()
+
+    def start(self) -> None:
+        self.t0 = time.perf_counter()
+
+    def wait(self, n: int) -> float:
+        """Wait for the start of cycle ``n``; returns its lateness [s] (>= 0)."""
+        target = self.t0 + n * self.period
+        if not self.paced:
+            return 0.0
+        now = time.perf_counter()
+        if target - now > self.spin:
+            time.sleep(target - now - self.spin)
+        while (now := time.perf_counter()) < target:
+            pass
+        return now - target
+
+    def deadline(self, n: int) -> float:
+        """End of cycle ``n`` (perf_counter seconds)."""
+        return self.t0 + (n + 1) * self.period
+
+
+def timing_stats(lateness_s, work_s, missed: int, rtt_s=None) -> dict:
+    """p50/p99/max of the cycles' start lateness and work time [ms], missed deadlines."""
+    def pct(x):
+        x = np.asarray(x, float) * 1e3
+        if not len(x):
+            return {"p50_ms": 0.0, "p99_ms": 0.0, "max_ms": 0.0}
+        return {"p50_ms": float(np.percentile(x, 50)), "p99_ms": float(np.percentile(x, 99)),
+                "max_ms": float(x.max())}
+    out = {"cycles": len(lateness_s), "missed_deadlines": int(missed),
+           "lateness": pct(lateness_s), "work": pct(work_s)}
+    if rtt_s is not None:
+        out["rtt"] = pct(rtt_s)
+    return out
+
+
+@dataclass
+class HostResult:
+    """Structural-rate histories (index 0 at rest) and what happened.
+
+    ``top_disp`` [m] top floor relative to the table, ``achieved_force`` [N] measured
+    interface force, ``reference`` [N] reference held over the step that led there,
+    ``base_shear`` [N], ``stroke`` [m], ``sep_accel`` [m/s^2]; ``steps`` structural steps
+    completed; ``state`` final state name; ``message`` why it ended; ``completed`` the whole
+    motion ran; ``timing`` see :func:`timing_stats`; ``rig`` the rig's counters.
+    """
+
+    t: np.ndarray
+    top_disp: np.ndarray
+    achieved_force: np.ndarray
+    reference: np.ndarray
+    base_shear: np.ndarray
+    stroke: np.ndarray
+    sep_accel: np.ndarray
+    steps: int
+    state: str
+    message: str
+    completed: bool
+    timing: dict
+    rig: dict = field(default_factory=dict)
+
+
+class HostRuntime:
+    """The host's fixed-rate loop.
+
+    Parameters
+    ----------
+    rig : RigInterface
+    computational : ComputationalSubstructure
+    substeps : int
+        Physics samples per structural step (table targets per STEP).
+    dt : float
+        Structural step [s]; the loop runs at ``1 / dt``.
+    limits : SafetyLimits or None
+    log_path : path-like or None
+        Cycle log (see :mod:`hardware_bridge.cyclelog`); ``None`` for none.
+    block_cycles : int
+        Records per log block (100 = 0.1 s at 1 kHz: the most a crash loses).
+    ramp_s : float
+        Duration of the safe-state ramp of the reference force to zero [s].
+    sample_timeout_s : float
+        Host watchdog: a step without its sample this long ends the test [s].
+    paced : bool
+        Run at 1 / dt in real time (``False``: as fast as the rig answers).
+    compensator : object or None
+        As in :class:`~sstt_mj.coupling.CouplingLoop`.
+    on_cycle : callable(int) or None
+        Called at the start of every cycle with its number (tests inject stalls).
+    """
+
+    def __init__(self, rig: RigInterface, computational, substeps: int, dt: float,
+                 limits: SafetyLimits | None = None, log_path=None, block_cycles: int = 100,
+                 ramp_s: float = 0.2, sample_timeout_s: float = 0.05, paced: bool = True,
+                 compensator=None, on_cycle=None):
+        self.rig, self.comp = rig, computational
+        self.substeps, self.dt = int(substeps), float(dt)
+        self.limits = limits or SafetyLimits()
+        self.log_path, self.block_cycles = log_path, int(block_cycles)
+        self.ramp_s, self.sample_timeout_s = float(ramp_s), float(sample_timeout_s)
+        self.paced, self.compensator, self.on_cycle = paced, compensator, on_cycle
+        self._estop: str | None = None
+
+    def emergency_stop(self, reason: str = "emergency stop") -> None:
+        """Request an E-STOP; the loop sends it at the start of its next cycle."""
+        self._estop = reason
+
+    # ---- the loop ---------------------------------------------------------------------------
+    def run(self, ground_accel_fast) -> HostResult:
+        """Run the test over a ground motion sampled at the physics rate
+        (``N * substeps + 1`` samples, as :func:`sstt_mj.simulation.physics_samples`)."""
+        S, dt, lim = self.substeps, self.dt, self.limits
+        ag = np.asarray(ground_accel_fast, dtype=float)
+        if (len(ag) - 1) % S:
+            raise ValueError("ground motion length must be N * substeps + 1 samples")
+        N = (len(ag) - 1) // S
+        rig, comp = self.rig, self.comp
+        sample = rig.open(float(ag[0]), dt, S)
+        shear = comp.reset(sample.a_abs[-1])
+        nc = comp.sub.ndof
+        H = {k: np.full(N + 1, np.nan) for k in ("top_disp", "achieved_force", "reference",
+                                                 "base_shear", "stroke", "sep_accel")}
+
+        def record(i, s, r, R):
+            H["top_disp"][i] = s.u[-1] + comp.state[nc - 1]
+            H["achieved_force"][i], H["reference"][i], H["base_shear"][i] = s.force, r, R
+            H["stroke"][i], H["sep_accel"][i] = s.stroke, s.sep_accel
+
+        record(0, sample, 0.0, shear)
+        log = CycleLog(self.log_path, COLUMNS, self.block_cycles,
+                       {"dt_s": dt, "substeps": S, "steps_planned": N}) \
+            if self.log_path else None
+        state, message, done, target_stopped = RUN, "", 0, False
+        sent_ref, sent_table = 0.0, float(ag[0])
+        ramp, ramp_k = None, 0
+        lateness, work, rtts, missed = [], [], [], 0
+        # bounded: the motion, the longest ramp the limits allow, the STOP
+        n_max = N + lim.ramp_samples(lim.force_n, self.ramp_s, dt, lim.force_rate_n_per_s) + 2
+        pacer = Pacer(dt, self.paced)
+        old_handler = self._install_sigint()
+        timeout = self.sample_timeout_s
+
+        def start_ramp(why):
+            nonlocal state, message, ramp, ramp_k
+            state, message, ramp_k = RAMP, why, 0
+            ramp = (sent_ref, sent_table,
+                    lim.ramp_samples(sent_ref, self.ramp_s, dt, lim.force_rate_n_per_s))
+
+        pacer.start()
+        try:
+            for cycle in range(n_max):
+                late = pacer.wait(cycle)
+                t_start = time.perf_counter()
+                if self.on_cycle is not None:
+                    self.on_cycle(cycle)
+                seq = cycle + 1
+                if self._estop is not None:
+                    rig.write(StepCommand(seq, 0.0, (0.0,) * S, Cmd.ESTOP))
+                    rig.read(min(timeout, 0.2))
+                    state, message = ESTOP, f"emergency stop: {self._estop}"
+                    break
+                if state == RUN and done == N:
+                    start_ramp(f"completed {N} steps")
+                if state == RUN:
+                    r = shear if self.compensator is None else \
+                        self.compensator.step(shear, H["achieved_force"][done])
+                    table = tuple(ag[done * S + 1:(done + 1) * S + 1])
+                    why = lim.check_step(r, sent_ref, table, dt)
+                    if why:
+                        start_ramp(f"safe state: {why} (not sent)")
+                if state == RAMP:
+                    r0, a0, n = ramp
+                    if ramp_k == n:
+                        rig.write(StepCommand(seq, 0.0, (0.0,) * S, Cmd.STOP))
+                        rig.read(min(timeout, 0.2))
+                        state = STOPPED
+                        break
+                    ramp_k += 1
+                    r = r0 * (1.0 - ramp_k / n)
+                    table = tuple(a0 * (1.0 - (ramp_k - 1 + (s + 1) / S) / n)
+                                  for s in range(S))
+                    if lim.check_step(r, sent_ref, table, dt):  # cannot happen; be sure
+                        rig.write(StepCommand(seq, 0.0, (0.0,) * S, Cmd.ESTOP))
+                        state, message = ESTOP, message + "; ramp refused, e-stop"
+                        break
+                rig.write(StepCommand(seq, r, table, Cmd.RUN))
+                sent_ref, sent_table = r, table[-1]
+                sample = rig.read(timeout if state == RUN else min(timeout, dt))
+                if sample is None:
+                    if state == RUN:
+                        start_ramp(f"watchdog: no sample from the rig for "
+                                   f"{timeout * 1e3:.0f} ms")
+                else:
+                    rtts.append(sample.rtt_s)
+                    why = lim.check_sample(sample) or _status_problem(sample.status)
+                    if state == RUN and not why:
+                        shear = comp.step(sample.a_abs[-1])
+                        done += 1
+                        record(done, sample, r, shear)
+                    elif state == RUN:
+                        start_ramp(f"safe state: {why}")
+                    if sample.status & Status.STOPPED:
+                        state, target_stopped = STOPPED, True
+                        message = message or _status_problem(sample.status)
+                t_end = time.perf_counter()
+                missed += t_end > pacer.deadline(cycle)
+                lateness.append(late)
+                work.append(t_end - t_start)
+                if log is not None:
+                    s = sample
+                    log.append((cycle, cycle * dt, late, t_end - t_start,
+                                s.rtt_s if s else math.nan, state, r, table[-1],
+                                *((s.sep_accel, s.force, s.stroke, s.command) if s
+                                  else (math.nan,) * 4),
+                                H["top_disp"][done], shear, s.status if s else -1))
+                if state == STOPPED:
+                    break
+            else:
+                state, message = STOPPED, message + f"; loop bound of {n_max} cycles reached"
+        finally:
+            if log is not None:
+                log.close()
+            self._restore_sigint(old_handler)
+        completed = done == N and message.startswith("completed")
+        if state == STOPPED and completed:
+            message = f"completed {N} steps; reference ramped to zero; stopped"
+        elif state == STOPPED and target_stopped:
+            message = f"{message}; the target has stopped itself (valve command zero)"
+        elif state == STOPPED:
+            message = f"{message}; reference ramped to zero; stopped"
+        return HostResult(np.arange(N + 1) * dt, steps=done, state=STATE_NAMES[state],
+                          message=message, completed=completed,
+                          timing=timing_stats(lateness, work, missed, rtts),
+                          rig=rig.status(), **H)
+
+    # ---- SIGINT -> emergency stop -------------------------------------------------------------
+    def _install_sigint(self):
+        if threading.current_thread() is not threading.main_thread():
+            return None
+        return signal.signal(signal.SIGINT,
+                             lambda *_: self.emergency_stop("SIGINT (Ctrl-C)"))
+
+    @staticmethod
+    def _restore_sigint(old) -> None:
+        if old is not None:
+            signal.signal(signal.SIGINT, old)
+
+
+def _status_problem(status: int) -> str | None:
+    for flag, text in _BAD_STATUS.items():
+        if status & flag:
+            return f"{text} (status {Status(status)!r})"
+    return None
+
+
+def run_config(cfg, rig: RigInterface, **kwargs) -> HostResult:
+    """The configured test (motion, computational substructure) against ``rig``."""
+    from sstt_mj.simulation import physics_samples, prepare_motion
+
+    from .target import build_parts
+
+    _, _, comp, substeps, dt = build_parts(cfg, "twin")
+    motion, _ = prepare_motion(cfg)
+    host = HostRuntime(rig, comp, substeps, dt, **kwargs)
+    return host.run(physics_samples(motion, dt, substeps))

@@ -1,0 +1,172 @@
+"""The host <-> real-time target datagram protocol (one UDP datagram per message).
+
+Layout (little-endian, ``docs/protocol.md`` has the table)::
+
+    offset  type      field
+    0       4s        magic  b"SSTB"
+    4       uint8     version (1)
+    5       uint8     message type (:class:`MsgType`)
+    6       uint16    n, the number of float64 in the payload
+    8       uint32    seq: sender's sequence number
+    12      uint32    ack: echo of the host's seq (target -> host), 0 from the host
+    16      int64     host_ns: host send time [ns] (echoed by the target)
+    24      int64     target_ns: target time [ns] (0 from the host)
+    32      uint32    flags: :class:`Cmd` (host -> target) or :class:`Status` (target -> host)
+    36      uint32    reserved (0)
+    40      n*float64 payload
+    40+8n   uint32    CRC32 (``zlib.crc32``) of bytes [0, 40+8n)
+
+A decoder never trusts a datagram: wrong length, magic, version, type or CRC raise
+:class:`ProtocolError` with a short ``reason`` that :class:`Receiver` counts. Sequencing
+(duplicates, reordering, staleness) is the business of the two ends (see ``target.py`` and
+``rigs.py``), which count it in the same ``counts`` dictionary.
+"""
+
+from __future__ import annotations
+
+import enum
+import struct
+import zlib
+from collections import Counter
+from dataclasses import dataclass
+
+MAGIC = b"SSTB"
+VERSION = 1
+HEADER = struct.Struct("<4sBBHIIqqII")
+CRC = struct.Struct("<I")
+MAX_PAYLOAD = 128
+"""Largest payload accepted [float64 values] (a datagram of 1068 bytes)."""
+REASONS = ("short", "magic", "version", "type", "length", "crc")
+
+
+class MsgType(enum.IntEnum):
+    RESET = 1
+    """host -> target: bring the rig to rest; payload ``[a_g0, dt_s, substeps]``."""
+    STEP = 2
+    """host -> target: one structural step; payload ``[reference_N, a_table_1..S]``."""
+    STOP = 3
+    """host -> target: end of test (valve command to zero, stop); no payload."""
+    SAMPLE = 16
+    """target -> host: sensors after a step; payload :data:`SAMPLE_FIELDS` + floors."""
+    STATUS = 17
+    """target -> host: the target has stopped (why: ``flags``); payload as SAMPLE."""
+
+
+class Cmd(enum.IntFlag):
+    """Command flags, host -> target."""
+    RUN = 1
+    STOP = 2
+    ESTOP = 4
+
+
+class Status(enum.IntFlag):
+    """Status flags, target -> host."""
+    OK = 1
+    END_STOP = 2
+    """the stroke is at (or beyond) the actuator's end stop"""
+    LIMIT = 4
+    """the target refused a valve command beyond its limits, or the force clamp acted"""
+    WATCHDOG = 8
+    """the target's watchdog fired: no packet from the host in time"""
+    ESTOP = 16
+    STOPPED = 32
+    """the target no longer steps the rig (valve command zero)"""
+
+
+SAMPLE_FIELDS = ("sep_accel", "force", "stroke", "table_accel", "command")
+"""Leading payload of SAMPLE/STATUS: separation-floor absolute acceleration [m/s^2],
+measured interface force [N], stroke [m], table acceleration [m/s^2], last valve command
+[V]; then the floors' displacements u_1..u_i [m], velocities v_1..v_i [m/s] (relative to
+the table) and absolute accelerations a_1..a_i [m/s^2]."""
+
+
+class ProtocolError(ValueError):
+    """A datagram that is not a valid message; ``reason`` is one of :data:`REASONS`."""
+
+    def __init__(self, reason: str, detail: str):
+        super().__init__(f"{reason}: {detail}")
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class Message:
+    type: MsgType
+    seq: int
+    ack: int
+    host_ns: int
+    target_ns: int
+    flags: int
+    payload: tuple[float, ...]
+
+
+def size(n_payload: int) -> int:
+    """Datagram size [bytes] for ``n_payload`` float64 values."""
+    return HEADER.size + 8 * n_payload + CRC.size
+
+
+def encode(mtype: int, seq: int, payload=(), ack: int = 0, host_ns: int = 0,
+           target_ns: int = 0, flags: int = 0) -> bytes:
+    """One datagram. ``payload`` is a sequence of floats (sent as float64, exactly)."""
+    n = len(payload)
+    if n > MAX_PAYLOAD:
+        raise ValueError(f"payload of {n} values exceeds {MAX_PAYLOAD}")
+    body = HEADER.pack(MAGIC, VERSION, int(mtype), n, seq & 0xFFFFFFFF, ack & 0xFFFFFFFF,
+                       int(host_ns), int(target_ns), int(flags), 0)
+    body += struct.pack(f"<{n}d", *payload)
+    return body + CRC.pack(zlib.crc32(body))
+
+
+def decode(data: bytes) -> Message:
+    """Parse and check one datagram; raises :class:`ProtocolError`."""
+    if len(data) < size(0):
+        raise ProtocolError("short", f"{len(data)} bytes, header and CRC need {size(0)}")
+    magic, version, mtype, n, seq, ack, hns, tns, flags, _ = HEADER.unpack_from(data)
+    if magic != MAGIC:
+        raise ProtocolError("magic", f"{magic!r} is not {MAGIC!r}")
+    if version != VERSION:
+        raise ProtocolError("version", f"version {version}, this end speaks {VERSION}")
+    if mtype not in MsgType._value2member_map_:
+        raise ProtocolError("type", f"unknown message type {mtype}")
+    if n > MAX_PAYLOAD or len(data) != size(n):
+        raise ProtocolError("length", f"{len(data)} bytes for a payload of {n} values "
+                            f"(expected {size(n)})")
+    (crc,) = CRC.unpack_from(data, len(data) - CRC.size)
+    if crc != zlib.crc32(memoryview(data)[:-CRC.size]):
+        raise ProtocolError("crc", "CRC32 mismatch")
+    payload = struct.unpack_from(f"<{n}d", data, HEADER.size)
+    return Message(MsgType(mtype), seq, ack, hns, tns, flags, payload)
+
+
+class Receiver:
+    """Decodes datagrams from one peer only, counting everything it refuses.
+
+    Parameters
+    ----------
+    peer : (host, port)
+        The only address datagrams are accepted from; others are counted as "foreign".
+    """
+
+    def __init__(self, peer: tuple[str, int]):
+        self.peer = (peer[0], int(peer[1]))
+        self.counts: Counter = Counter()
+
+    def accept(self, data: bytes, addr) -> Message | None:
+        """The message in ``data`` from ``addr``, or ``None`` (counted) if refused."""
+        if (addr[0], addr[1]) != self.peer:
+            self.counts["foreign"] += 1
+            return None
+        try:
+            msg = decode(data)
+        except ProtocolError as exc:
+            self.counts[exc.reason] += 1
+            return None
+        self.counts["accepted"] += 1
+        return msg
+
+
+def parse_address(text: str) -> tuple[str, int]:
+    """``"127.0.0.1:5000"`` -> ``("127.0.0.1", 5000)``."""
+    host, sep, port = text.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 <= int(port) < 65536:
+        raise ValueError(f"not an address HOST:PORT: {text!r}")
+    return host, int(port)

@@ -1,0 +1,138 @@
+"""Safety limits of the bridge, checked before anything is sent (host) or applied (target).
+
+One :class:`SafetyLimits` object serves both ends:
+
+* the host checks every outgoing step (reference force, its rate, table acceleration
+  targets) *before* it is sent, and every incoming sample (stroke, measured force, valve
+  command, status flags); a violation sends it into its safe state (reference ramped to
+  zero, then STOP);
+* the target checks every valve command (value and rate) *before* it reaches the valve; a
+  violation is refused and the target ramps the valve command to zero and stops.
+
+Checks return ``None`` when all is well and a sentence saying what was exceeded otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from controllers.paper import FORCE_CAPACITY_N, STROKE_LIMIT_M
+
+G = 9.80665
+
+
+@dataclass(frozen=True)
+class SafetyLimits:
+    """Limits of a test. Defaults: the paper's Shore Western 911D and a 2 g table.
+
+    Attributes
+    ----------
+    force_n : float
+        Largest reference force sent and measured interface force accepted [N]
+        (default: the actuator's dynamic force capacity, 24.5 kN).
+    force_rate_n_per_s : float
+        Largest change of the reference force between two steps, per second [N/s].
+    stroke_m : float
+        Largest measured stroke [m] (default: the 911D's +-78 mm).
+    command_v : float
+        Largest valve command [V]. The paper's Eqn 3.1 leaves the command's scale implicit;
+        the paper case needs ~60 in its first 3 s, so the default is 100.
+    command_rate_v_per_s : float
+        Largest change of the valve command per second [V/s].
+    table_accel_m_s2 : float
+        Largest table acceleration target [m/s^2] (default 2 g).
+    """
+
+    force_n: float = FORCE_CAPACITY_N
+    force_rate_n_per_s: float = 1.0e6
+    stroke_m: float = STROKE_LIMIT_M
+    command_v: float = 100.0
+    command_rate_v_per_s: float = 1.0e5
+    table_accel_m_s2: float = 2.0 * G
+
+    def __post_init__(self):
+        for name, value in vars(self).items():
+            if not value > 0:
+                raise ValueError(f"SafetyLimits.{name} must be > 0, got {value!r}")
+
+    # ---- host, before sending ---------------------------------------------------------------
+    def check_step(self, reference: float, previous: float, table_accels, dt: float) -> str | None:
+        """A structural step's reference force [N] (``previous``: the last one sent) and
+        table acceleration targets [m/s^2], ``dt`` [s] apart."""
+        if not math.isfinite(reference) or abs(reference) > self.force_n:
+            return f"reference force {reference:.6g} N beyond the limit {self.force_n:g} N"
+        rate = abs(reference - previous) / dt
+        if rate > self.force_rate_n_per_s:
+            return (f"reference force rate {rate:.6g} N/s beyond the limit "
+                    f"{self.force_rate_n_per_s:g} N/s")
+        for a in table_accels:
+            if not math.isfinite(a) or abs(a) > self.table_accel_m_s2:
+                return (f"table acceleration target {a:.6g} m/s^2 beyond the limit "
+                        f"{self.table_accel_m_s2:g} m/s^2")
+        return None
+
+    # ---- host, on every sample ----------------------------------------------------------------
+    def check_sample(self, sample) -> str | None:
+        """A sample from the rig (stroke, measured force, valve command, all finite)."""
+        vals = (sample.sep_accel, sample.force, sample.stroke, sample.table_accel,
+                sample.command)
+        if not all(math.isfinite(v) for v in vals):
+            return "non-finite value in the rig's sample"
+        if abs(sample.stroke) > self.stroke_m:
+            return (f"stroke {sample.stroke * 1e3:.2f} mm beyond the limit "
+                    f"{self.stroke_m * 1e3:g} mm")
+        if abs(sample.force) > self.force_n:
+            return f"measured force {sample.force:.6g} N beyond the limit {self.force_n:g} N"
+        if abs(sample.command) > self.command_v:
+            return (f"valve command {sample.command:.6g} V beyond the limit "
+                    f"{self.command_v:g} V")
+        return None
+
+    # ---- target, before the valve -----------------------------------------------------------
+    def check_command(self, command: float, previous: float, h: float) -> str | None:
+        """A valve command [V] (``previous``: the last one applied), ``h`` [s] apart."""
+        if not math.isfinite(command) or abs(command) > self.command_v:
+            return f"valve command {command:.6g} V beyond the limit {self.command_v:g} V"
+        rate = abs(command - previous) / h
+        if rate > self.command_rate_v_per_s:
+            return (f"valve command rate {rate:.6g} V/s beyond the limit "
+                    f"{self.command_rate_v_per_s:g} V/s")
+        return None
+
+    def ramp_samples(self, start: float, duration_s: float, h: float, rate: float) -> int:
+        """Samples of a linear ramp from ``start`` to zero lasting at least ``duration_s``
+        and never faster than ``rate`` (per second), at ``h`` [s] per sample."""
+        n = max(1, math.ceil(duration_s / h - 1e-9))
+        return max(n, math.ceil(abs(start) / (rate * h) * (1 + 1e-9)))
+
+
+def outgoing_violations(messages, limits: SafetyLimits, dt: float) -> list[str]:
+    """Every limit broken by a recorded stream of host messages (tests run this on all
+    that a host sent: datagrams as ``bytes`` or :class:`~hardware_bridge.rigs.StepCommand`).
+
+    STEP messages' reference and table targets must be within limits, and the reference
+    rate between consecutive steps too. An E-STOP step must carry zeros; its jump to zero
+    is the emergency stop itself and not a rate violation.
+    """
+    from .protocol import Cmd, MsgType, decode
+
+    out, previous = [], 0.0
+    for i, m in enumerate(messages):
+        if isinstance(m, (bytes, bytearray)):
+            msg = decode(m)
+            if msg.type != MsgType.STEP:
+                continue
+            seq, flags, ref, table = msg.seq, msg.flags, msg.payload[0], msg.payload[1:]
+        else:
+            seq, flags, ref, table = m.seq, m.flags, m.reference, m.table_accel
+            if flags & Cmd.STOP:
+                continue
+        prev = ref if flags & Cmd.ESTOP else previous
+        if flags & Cmd.ESTOP and (ref != 0.0 or any(table)):
+            out.append(f"message {i}: E-STOP with nonzero values")
+        why = limits.check_step(ref, prev, table, dt)
+        if why:
+            out.append(f"message {i} (seq {seq}): {why}")
+        previous = ref
+    return out

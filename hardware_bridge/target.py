@@ -1,0 +1,205 @@
+"""The real-time target's work: the 4 kHz force loop around a rig.
+
+:class:`TargetEngine` is what a real-time target runs (here: in the host process for
+:class:`~hardware_bridge.rigs.InProcessRig`, or in ``sstt rig-emulator`` behind UDP). Per
+structural step it holds the host's reference force and runs, ``substeps`` times::
+
+    y = rig.load_cell(); u = controller.step(reference, y)
+    refuse u if it breaks the limits (value or rate)      -> ramp down, stop
+    rig.step(u, table_accel[s])
+
+which is exactly the inner loop of :class:`sstt_mj.coupling.CouplingLoop`, so a bridged run
+reproduces an in-process one to the bit.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .protocol import Status
+from .safety import SafetyLimits
+
+
+@dataclass
+class Sample:
+    """What the target reports after a step (see ``protocol.SAMPLE_FIELDS``).
+
+    ``sep_accel`` [m/s^2] separation floor's absolute acceleration, ``force`` [N] measured
+    interface force, ``stroke`` [m], ``table_accel`` [m/s^2], ``command`` [V] last valve
+    command, ``u``/``v``/``a_abs`` floors 1..i (relative displacement [m] and velocity
+    [m/s], absolute acceleration [m/s^2]); ``seq`` the host step it answers, ``status``
+    :class:`~hardware_bridge.protocol.Status` flags, ``target_ns`` the target's clock.
+    """
+
+    seq: int
+    status: int
+    sep_accel: float
+    force: float
+    stroke: float
+    table_accel: float
+    command: float
+    u: np.ndarray
+    v: np.ndarray
+    a_abs: np.ndarray
+    target_ns: int = 0
+    rtt_s: float = 0.0
+
+    def payload(self) -> list[float]:
+        return [self.sep_accel, self.force, self.stroke, self.table_accel, self.command,
+                *self.u, *self.v, *self.a_abs]
+
+    @classmethod
+    def from_payload(cls, p, seq: int, status: int, target_ns: int = 0) -> "Sample":
+        nf, rest = divmod(len(p) - 5, 3)
+        if rest or nf < 1:
+            raise ValueError(f"a sample payload has 5 + 3 i values, got {len(p)}")
+        arr = np.asarray(p[5:], dtype=float)
+        return cls(seq, status, *p[:5], arr[:nf], arr[nf:2 * nf], arr[2 * nf:], target_ns)
+
+
+class TargetEngine:
+    """The force loop of the real-time target around one rig.
+
+    Parameters
+    ----------
+    rig : experimental substructure (:mod:`sstt_mj.experimental` interface)
+    controller : ForceController (or any ``reset()``/``step(reference, measurement)``)
+    substeps : int
+        Physics samples per structural step.
+    stroke_limit_m : float
+        Stroke at which the END_STOP flag is raised [m].
+    limits : SafetyLimits or None
+        Valve command limits enforced before the valve (``None``: defaults).
+    ramp_s : float
+        Duration of the ramp of the valve command to zero when the target stops itself [s].
+    on_command : callable(float) or None
+        Called with every valve command just before it is applied (tests record them).
+    """
+
+    def __init__(self, rig, controller, substeps: int, stroke_limit_m: float,
+                 limits: SafetyLimits | None = None, ramp_s: float = 0.1, on_command=None):
+        self.rig, self.controller, self.substeps = rig, controller, int(substeps)
+        self.stroke_limit_m = float(stroke_limit_m)
+        self.limits = limits or SafetyLimits()
+        self.h = 1.0 / float(rig.physics_rate_hz)
+        self.ramp_s, self.on_command = float(ramp_s), on_command
+        self.reason = ""
+        self.reset(0.0)
+
+    @property
+    def stopped(self) -> bool:
+        return bool(self.status & Status.STOPPED)
+
+    def reset(self, a_g0: float) -> Sample:
+        """Rig at rest with table acceleration ``a_g0``; controller reset; status OK."""
+        self.rig.reset(a_g0)
+        self.controller.reset()
+        self.status, self.reason, self.seq = int(Status.OK), "", 0
+        self.command, self.table_target = 0.0, float(a_g0)
+        self._clamped = getattr(self.rig.actuator, "clamped_samples", 0)
+        return self.sample()
+
+    def step(self, seq: int, reference: float, table_accels) -> Sample:
+        """One structural step: ``substeps`` samples of the force loop."""
+        if len(table_accels) != self.substeps:
+            raise ValueError(f"{len(table_accels)} table targets for {self.substeps} samples")
+        self.seq = seq
+        if self.stopped:
+            return self.sample()
+        rig, ctrl = self.rig, self.controller
+        for a in table_accels:
+            u = ctrl.step(reference, rig.load_cell())
+            why = self.limits.check_command(u, self.command, self.h)
+            if why:
+                self.stop(f"target refused a command: {why}", Status.LIMIT)
+                return self.sample()
+            self._apply(u, a)
+        return self.sample()
+
+    def _apply(self, u: float, a: float) -> None:
+        if self.on_command is not None:
+            self.on_command(u)
+        self.rig.step(u, a)
+        self.command, self.table_target = u, a
+
+    def stop(self, reason: str, flag: int = 0, pace: bool = False) -> None:
+        """Ramp the valve command (and the table's acceleration target) linearly to zero
+        over ``ramp_s`` (longer if the command rate limit needs it), then stop.
+        ``pace`` runs the ramp in real time (one structural step per ``substeps * h``)."""
+        if self.stopped:
+            return
+        lim = self.limits
+        n = lim.ramp_samples(self.command, self.ramp_s, self.h, lim.command_rate_v_per_s)
+        u0, a0 = self.command, self.table_target
+        t0 = time.perf_counter()
+        for k in range(1, n + 1):
+            f = 1.0 - k / n
+            self._apply(u0 * f, a0 * f)
+            if pace and k % self.substeps == 0:
+                _sleep_until(t0 + k * self.h)
+        self.status = (self.status & ~Status.OK) | Status.STOPPED | int(flag)
+        self.reason = reason
+
+    def estop(self, reason: str = "emergency stop") -> None:
+        """Valve command to zero at once (hydraulics off); stopped."""
+        self.command = 0.0
+        self.status = (self.status & ~Status.OK) | Status.STOPPED | Status.ESTOP
+        self.reason = reason
+
+    def sample(self) -> Sample:
+        u, v, a, table, force, stroke = self.rig.sample()
+        status = self.status
+        if abs(stroke) >= self.stroke_limit_m:
+            status |= Status.END_STOP
+        clamped = getattr(self.rig.actuator, "clamped_samples", 0)
+        if clamped != self._clamped:
+            status |= Status.LIMIT
+            self._clamped = clamped
+        return Sample(self.seq, int(status), float(a[-1]), float(force), float(stroke),
+                      float(table), self.command, np.array(u, float), np.array(v, float),
+                      np.array(a, float), time.monotonic_ns())
+
+
+def _sleep_until(t: float) -> None:
+    dt = t - time.perf_counter()
+    if dt > 0:
+        time.sleep(dt)
+
+
+# ---- building the parts from a configuration --------------------------------------------------
+def mujoco_available() -> tuple[bool, str]:
+    """Whether the MuJoCo rig imports (``(ok, why not)``)."""
+    try:
+        from sstt_mj.mujoco_rig import MuJoCoRig  # noqa: F401
+    except Exception as exc:  # noqa: BLE001 - any import failure means "not available"
+        return False, f"{type(exc).__name__}: {exc}"
+    return True, ""
+
+
+def build_parts(cfg, kind: str | None = None):
+    """``(rig, controller, computational, substeps, dt)`` as :func:`sstt_mj.simulation.
+    build_loop` makes them (so a bridged run uses the very same objects)."""
+    from sstt_mj.simulation import build_loop, building_from
+
+    if kind is not None and kind != cfg.rig.kind:
+        cfg = cfg.replace(rig={"kind": kind})
+    if cfg.interface.delay_steps != 1:
+        raise ValueError("the bridge runs the paper's one-step lag (delay_steps = 1); exact "
+                         "coupling (0) needs the rig inside the structural solver")
+    loop = build_loop(cfg, building_from(cfg))
+    return loop.rig, loop.controller, loop.comp, loop.substeps, cfg.integration.dt_s
+
+
+def make_engine(cfg, kind: str | None = None, controller=None, limits=None,
+                ramp_s: float = 0.1, on_command=None,
+                stroke_limit_m: float | None = None) -> TargetEngine:
+    """A :class:`TargetEngine` for ``cfg``; ``controller`` replaces the configured one
+    (e.g. ``ForceController.load(path)``, the plain controller file); ``stroke_limit_m``
+    where END_STOP is raised (default: the configured stroke, ``cms.stroke_limit_m``)."""
+    rig, ctrl, _, substeps, _ = build_parts(cfg, kind)
+    stroke = cfg.cms.stroke_limit_m if stroke_limit_m is None else stroke_limit_m
+    return TargetEngine(rig, controller if controller is not None else ctrl, substeps,
+                        stroke, limits, ramp_s, on_command)
