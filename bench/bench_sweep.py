@@ -12,6 +12,8 @@ from __future__ import annotations
 import argparse
 import os
 import tempfile
+
+import pandas as pd
 import time
 from pathlib import Path
 
@@ -38,8 +40,11 @@ def main() -> None:
             wall = time.perf_counter() - t0
             assert rep.ran == a.points and rep.counts["ok"] == a.points, rep.counts
             rate[backend, workers] = 60.0 * a.points / wall
+            busy = pd.read_parquet(rep.results)["wall_time_s"].sum()
             print(f"{backend:5s} {workers} worker(s): {a.points} runs of {a.duration:g} s in "
-                  f"{wall:6.1f} s wall = {rate[backend, workers]:6.1f} runs/min")
+                  f"{wall:6.1f} s wall = {rate[backend, workers]:6.1f} runs/min "
+                  f"(mean run {busy / a.points:.2f} s, runs in flight {busy / wall:.2f})")
+    print(f"load average at the end: {os.getloadavg()[0]:.2f}")
     for backend in dict.fromkeys(b for b, _ in cases):
         print(f"{backend} scaling 2 vs 1 workers: x{rate[backend, 2] / rate[backend, 1]:.2f} "
               f"(machine has {os.cpu_count()} CPUs)")

@@ -19,56 +19,73 @@ from pathlib import Path
 from controllers.analysis import REPORT_FREQUENCIES_HZ, loop_report
 from sstt_mj import simulation
 from sstt_mj.config import RunConfig
+from sstt_mj.coupling import UnstableRunError
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = {"displacement": 9.59, "velocity": 10.08, "acceleration": 9.64}
 
 
 def cases(chichi: Path | None):
+    """(motion label, rig label, interface label, config) of every row of the table."""
     motions = []
     if chichi is not None:
         motions.append(("TCU068-E, 0.5 g", {"file": str(chichi)}))
     motions.append(("embedded default, 0.5 g", {}))
+    cms, ideal = {"model": "cms"}, {"model": "ideal"}
     out = []
     for mlabel, motion in motions:
-        for ilabel, itf, extra in (
-                ("paper CMS (Eqns 3.1/3.2)", {"model": "cms"}, {}),
-                ("ideal, 1-step lag", {"model": "ideal"}, {}),
-                ("ideal, no lag", {"model": "ideal", "delay_steps": 0}, {}),
-                ("paper CMS, record high-passed at 0.5 Hz", {"model": "cms"},
-                 {"highpass_hz": 0.5})):
-            cfg = RunConfig().replace(motion={**motion, **extra}, interface=itf)
-            out.append((mlabel, ilabel, cfg))
+        for rlabel, ilabel, itf, rig, extra in (
+                ("twin", "paper CMS (Eqns 3.1/3.2)", cms, {}, {}),
+                ("twin", "ideal, 1-step lag", ideal, {}, {}),
+                ("twin", "ideal, no lag", {**ideal, "delay_steps": 0}, {}, {}),
+                ("twin", "paper CMS, record high-passed at 0.5 Hz", cms, {},
+                 {"highpass_hz": 0.5}),
+                ("MuJoCo, end stops removed", "paper CMS", cms,
+                 {"kind": "mujoco", "end_stops": False}, {}),
+                ("MuJoCo, end stops in place", "paper CMS", cms, {"kind": "mujoco"}, {}),
+                ("MuJoCo, servo table, no stops", "paper CMS", cms,
+                 {"kind": "mujoco", "table": "servo", "end_stops": False}, {})):
+            cfg = RunConfig().replace(motion={**motion, **extra}, interface=itf, rig=rig)
+            out.append((mlabel, rlabel, ilabel, cfg))
     return out
 
 
 def fmt(x, nd=2):
-    if x != x:  # NaN
+    if x is None or x != x:  # NaN
         return "n/a"
     return f"{x:.{nd}f}" if abs(x) >= 10 ** -nd or x == 0 else f"{x:.1e}"
 
 
 def fmt1(x):
-    return "n/a" if x != x else f"{x + 0.0:.1f}".replace("-0.0", "0.0")
+    return "n/a" if x is None or x != x else f"{x + 0.0:.1f}".replace("-0.0", "0.0")
 
 
 def results_table(chichi):
-    head = ("| motion | interface | top RMS err. disp / vel / acc [%] | J1 [ms] | J2 [%] | "
-            "J3 [%] | compat. force [%] | peak stroke [mm] (limit +-78) | table peak disp. [mm] |")
-    lines = [head, "|" + "---|" * 9]
+    head = ("| motion | rig | interface | top RMS err. disp / vel / acc [%] | J1 [ms] | J2 [%] | "
+            "J3 [%] | compat. table accel. [%] | compat. force [%] | peak stroke [mm] "
+            "(limit +-78) | end-stop hits | table peak disp. [mm] |")
+    lines = [head, "|" + "---|" * 12]
     if chichi is not None:
-        lines.append("| Chi-Chi (paper, station not stated) | paper's simulation | "
+        lines.append("| Chi-Chi (paper, station not stated) | paper's simulation | paper CMS | "
                      f"{PAPER['displacement']} / {PAPER['velocity']} / {PAPER['acceleration']} "
-                     "| - | - | - | - | \"within its capabilities\" | - |")
-    for mlabel, ilabel, cfg in cases(chichi):
-        s = simulation.run(cfg).summary
+                     "| - | - | - | - | - | \"within its capabilities\" | - | - |")
+    for mlabel, rlabel, ilabel, cfg in cases(chichi):
+        try:
+            s = simulation.run(cfg).summary
+        except UnstableRunError as exc:
+            lines.append(f"| {mlabel} | {rlabel} | {ilabel} | unstable: stopped at "
+                         f"t = {exc.time_s:.2f} s ({exc.detail}) | | | | | | | | |")
+            continue
         top = s["rms_error_percent"]["top"]
-        j, st = s["interface_force"], s["stroke"]
+        j, st, c = s["interface_force"], s["stroke"], s["compatibility_percent"]
+        hits = s.get("rig", {}).get("end_stop_hits")
         lines.append(
-            f"| {mlabel} | {ilabel} | {fmt(top['displacement'])} / {fmt(top['velocity'])} / "
-            f"{fmt(top['acceleration'])} | {fmt1(j['J1_ms'])} | {fmt(j['J2_percent'], 1)} | "
-            f"{fmt(j['J3_percent'], 1)} | {fmt(s['compatibility_percent']['interface_force'])} | "
+            f"| {mlabel} | {rlabel} | {ilabel} | {fmt(top['displacement'])} / "
+            f"{fmt(top['velocity'])} / {fmt(top['acceleration'])} | {fmt1(j['J1_ms'])} | "
+            f"{fmt(j['J2_percent'], 1)} | {fmt(j['J3_percent'], 1)} | "
+            f"{fmt(c['experimental_acceleration'])} | {fmt(c['interface_force'])} | "
             f"{st['peak_mm']:.0f}{'' if st['within_limit'] else ' (exceeds)'} | "
+            f"{'-' if hits is None else hits} | "
             f"{s['motion']['table_demand']['peak_displacement_m'] * 1e3:.0f} |")
     return "\n".join(lines)
 
@@ -90,11 +107,49 @@ def loop_table():
 
 
 def bench_block(chichi):
-    cmd = [sys.executable, str(ROOT / "bench" / "bench_backbone.py")]
-    if chichi is not None:
-        cmd.append(str(chichi))
-    out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
-    return "```\n$ python bench/bench_backbone.py\n" + out.rstrip() + "\n```"
+    out = []
+    for script, extra in (("bench_backbone.py", []), ("bench_mujoco.py", ["--no-profile"])):
+        cmd = [sys.executable, str(ROOT / "bench" / script), *extra]
+        if chichi is not None:
+            cmd.append(str(chichi))
+        text = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+        out.append(f"$ python bench/{script} {' '.join(extra)}".rstrip() + "\n" + text.rstrip())
+    return "```\n" + "\n\n".join(out) + "\n```"
+
+
+def sweep_block():
+    """The example study: peak stroke and the delay margin of the paper building by CMS mass."""
+    import shutil
+
+    import pandas as pd
+
+    from sstt_mj.sweep import run_sweep
+
+    out = ROOT / "runs" / "readme_sweep"
+    run_sweep(ROOT / "examples" / "sweep_mass_delay.toml", out, progress=False,
+              log=lambda *a, **k: None)
+    images = ROOT / "docs" / "images"
+    images.mkdir(parents=True, exist_ok=True)
+    for name in ("map_stroke.png", "map_rms.png"):
+        shutil.copy(out / name, images / f"sweep_{name}")
+    df = pd.read_parquet(out / "results.parquet")
+    masses = sorted(df["cms.mass_kg"].unique())
+    lines = ["| CMS mass [kg] | " + " | ".join(f"{m:g}" for m in masses) + " |",
+             "|---|" + "---|" * len(masses)]
+    d0 = df[df["interface.added_delay_s"] == 0].set_index("cms.mass_kg")
+    lines.append("| mass / upper-floor mass | " + " | ".join(
+        f"{m / 140:.2f}" for m in masses) + " |")
+    lines.append("| peak stroke, no added delay [mm] | " + " | ".join(
+        f"**{d0.loc[m, 'stroke_peak_mm']:.0f}**" if d0.loc[m, "within_limit"]
+        else f"{d0.loc[m, 'stroke_peak_mm']:.0f}" for m in masses) + " |")
+    bad = df[(df["status"] != "ok") | (df["force_clamped_samples"] > 0)]
+    lines.append("| smallest added delay that fails (unstable or force-saturated) [ms] | "
+                 + " | ".join(
+                     f"{bad[bad['cms.mass_kg'] == m]['interface.added_delay_s'].min() * 1e3:g}"
+                     if (bad["cms.mass_kg"] == m).any() else "none" for m in masses) + " |")
+    return ("\n".join(lines) + "\n\n(bold: inside +-78 mm; from `sstt sweep "
+            "examples/sweep_mass_delay.toml`, embedded motion at 0.5 g, twin, paper CMS)\n\n"
+            "![peak stroke map](docs/images/sweep_map_stroke.png)")
 
 
 def replace_block(text: str, name: str, body: str) -> str:
@@ -108,11 +163,15 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--write", type=Path)
     ap.add_argument("--shared", type=Path, default=ROOT.parent / "shared")
+    ap.add_argument("--only", help="comma-separated blocks to re-measure "
+                                   "(results, loop, bench, sweep); default all")
     a = ap.parse_args()
     chichi = a.shared / "ground_motions" / "RSN1505_CHICHI_TCU068-E.AT2"
     chichi = chichi if chichi.exists() else None
-    blocks = {"results": results_table(chichi), "loop": loop_table(),
-              "bench": bench_block(chichi)}
+    makers = {"results": lambda: results_table(chichi), "loop": loop_table,
+              "bench": lambda: bench_block(chichi), "sweep": sweep_block}
+    names = a.only.split(",") if a.only else list(makers)
+    blocks = {name: makers[name]() for name in names}
     for name, body in blocks.items():
         print(f"## {name}\n{body}\n")
     if a.write:

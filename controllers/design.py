@@ -123,7 +123,7 @@ def bode_figure(path, readings=("corrected", "literal"), den=None,
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    f = np.logspace(-1, np.log10(0.45 * rate_hz), 800)
+    f = np.logspace(-2, np.log10(0.45 * rate_hz), 900)
     fig, (ax_g, ax_p) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
     cases = [("user", den)] if den is not None else [(r, None) for r in readings]
     for k, (reading, d) in enumerate(cases):

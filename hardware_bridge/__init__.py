@@ -1,1 +1,18 @@
-"""Hardware bridge: maps the run-time controller onto a physical rig (see issue tracker)."""
+"""Hardware bridge: maps the run-time controller onto a physical rig (docs/hardware_bridge.md).
+
+The 4 kHz force loop runs on the real-time target; the host runs the computational
+substructure at 1 kHz and exchanges one datagram pair per structural step.
+
+Modules
+-------
+protocol   the datagram layout (docs/protocol.md): encode, decode, counted rejections
+safety     SafetyLimits, checked before anything is sent or applied
+target     TargetEngine: the target's 4 kHz force loop around a rig (twin or MuJoCo)
+rigs       RigInterface and InProcessRig, UdpRig, NidaqmxRig (optional extra)
+emulator   RigEmulator: a target engine behind UDP (``sstt rig-emulator``)
+host       HostRuntime: the paced 1 kHz host loop, watchdog, safe state, e-stop
+cyclelog   the host's block-flushed cycle log
+export_c   the ForceController as portable C99 and as its plain file
+faults     a fault-injecting UDP proxy and an emulator launcher (rehearsals, tests)
+cli        ``sstt rig-emulator``, ``sstt host`` (and ``export-c``)
+"""

@@ -50,15 +50,15 @@ class FaultProxy(threading.Thread):
         self.counts: Counter = Counter()
         self._n = {"up": 0, "down": 0}
         self._held = {"up": [], "down": []}
-        self._stop = threading.Event()
+        self._halt = threading.Event()
 
     def stop(self) -> None:
-        self._stop.set()
+        self._halt.set()
         self.join(2.0)
 
     def run(self) -> None:
         t_end = time.monotonic() + self.max_s
-        while not self._stop.is_set() and time.monotonic() < t_end:
+        while not self._halt.is_set() and time.monotonic() < t_end:
             for sock in select.select([self.a, self.b], [], [], 0.05)[0]:
                 data, addr = sock.recvfrom(4096)
                 if sock is self.a:

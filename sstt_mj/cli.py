@@ -58,6 +58,10 @@ def _parser() -> argparse.ArgumentParser:
                     help="print what the recording holds instead of opening it")
     rp.add_argument("--port", type=int, default=9090, help="web viewer port (headless)")
 
+    from .sweep import add_parser as add_sweep_parser
+
+    add_sweep_parser(sub)
+
     rd = sub.add_parser("render", help="offscreen video (MP4) of a run on the MuJoCo rig")
     rd.add_argument("folder", type=Path)
     rd.add_argument("--out", type=Path, help="video file (default FOLDER/render.mp4)")
@@ -182,7 +186,10 @@ def cmd_render(a) -> int:
 def main(argv=None) -> int:
     a = _parser().parse_args(argv)
     try:
-        return {"run": cmd_run, "replay": cmd_replay, "render": cmd_render}[a.command](a)
+        from .sweep import cmd_sweep
+
+        return {"run": cmd_run, "replay": cmd_replay, "render": cmd_render,
+                "sweep": cmd_sweep}[a.command](a)
     except (ConfigError, GroundMotionError) as exc:
         print(f"sstt: error: {exc}", file=sys.stderr)
         return 2
