@@ -58,9 +58,14 @@ def _parser() -> argparse.ArgumentParser:
                     help="print what the recording holds instead of opening it")
     rp.add_argument("--port", type=int, default=9090, help="web viewer port (headless)")
 
+    from controllers.design import add_design_parser
+    from controllers.identification import add_identify_parser
+
     from .sweep import add_parser as add_sweep_parser
 
     add_sweep_parser(sub)
+    add_design_parser(sub)
+    add_identify_parser(sub)
 
     rd = sub.add_parser("render", help="offscreen video (MP4) of a run on the MuJoCo rig")
     rd.add_argument("folder", type=Path)
@@ -186,10 +191,14 @@ def cmd_render(a) -> int:
 def main(argv=None) -> int:
     a = _parser().parse_args(argv)
     try:
+        from controllers.design import cmd_design
+        from controllers.identification import cmd_identify
+
         from .sweep import cmd_sweep
 
         return {"run": cmd_run, "replay": cmd_replay, "render": cmd_render,
-                "sweep": cmd_sweep}[a.command](a)
+                "sweep": cmd_sweep, "design": cmd_design,
+                "identify": cmd_identify}[a.command](a)
     except (ConfigError, GroundMotionError) as exc:
         print(f"sstt: error: {exc}", file=sys.stderr)
         return 2

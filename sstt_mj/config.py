@@ -142,8 +142,9 @@ class CompensatorConfig:
     """Polynomial order of the extrapolation."""
     delay_s: float = 0.0
     """Delay the compensator assumes [s]; 0 lets it take the closed loop's own estimate."""
-    rolloff_hz: float = 30.0
-    """Corner of the roll-off filter that keeps the feedforward inverse proper [Hz]."""
+    rolloff_hz: float = 100.0
+    """Corner of the roll-off filter that keeps the feedforward inverse proper [Hz] (at 30 Hz
+    the roll-off's own lag destabilises the paper case; docs/controllers.md)."""
     forgetting: float = 0.999
     """Forgetting factor of the adaptive compensator's recursive least squares."""
 

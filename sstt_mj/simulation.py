@@ -12,7 +12,7 @@ from controllers.runtime import ForceController, PassThrough, StateSpaceFilter
 
 from .actuator import IdealActuator, IdentifiedActuator
 from .computational import ComputationalSubstructure
-from .config import RunConfig
+from .config import ConfigError, RunConfig
 from .coupling import CouplingLoop, Histories
 from .default_motion import default_motion
 from .experimental import NumericalTwin
@@ -89,8 +89,16 @@ def build_loop(cfg: RunConfig, building: ShearBuilding) -> CouplingLoop:
         rig = NumericalTwin(exp_sub, actuator, it.dt_s, it.substeps, cfg.cms.mass_kg,
                             it.gamma, it.beta)
     comp = ComputationalSubstructure(comp_sub, it.dt_s, it.gamma, it.beta)
+    compensator = None
+    if cfg.compensator.kind != "none":
+        from controllers.compensators import build_compensator
+
+        if itf.delay_steps == 0:
+            raise ConfigError("compensator: there is no lag to compensate with "
+                              "interface.delay_steps = 0")
+        compensator = build_compensator(cfg, it.dt_s)
     return CouplingLoop(rig, controller, comp, it.substeps, itf.delay_steps,
-                        it.divergence_limit_m)
+                        it.divergence_limit_m, compensator)
 
 
 def run(cfg: RunConfig, progress=None) -> RunResult:
