@@ -63,9 +63,13 @@ def _parser() -> argparse.ArgumentParser:
 
     from .sweep import add_parser as add_sweep_parser
 
+    from hardware_bridge.cli import add_host_parser, add_parser as add_emulator_parser
+
     add_sweep_parser(sub)
     add_design_parser(sub)
     add_identify_parser(sub)
+    add_emulator_parser(sub)
+    add_host_parser(sub)
 
     rd = sub.add_parser("render", help="offscreen video (MP4) of a run on the MuJoCo rig")
     rd.add_argument("folder", type=Path)
@@ -196,9 +200,11 @@ def main(argv=None) -> int:
 
         from .sweep import cmd_sweep
 
-        return {"run": cmd_run, "replay": cmd_replay, "render": cmd_render,
-                "sweep": cmd_sweep, "design": cmd_design,
-                "identify": cmd_identify}[a.command](a)
+        commands = {"run": cmd_run, "replay": cmd_replay, "render": cmd_render,
+                    "sweep": cmd_sweep, "design": cmd_design, "identify": cmd_identify}
+        if a.command in commands:
+            return commands[a.command](a)
+        return a.func(a)  # the hardware bridge's commands carry their own handler
     except (ConfigError, GroundMotionError) as exc:
         print(f"sstt: error: {exc}", file=sys.stderr)
         return 2
