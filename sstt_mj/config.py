@@ -186,6 +186,12 @@ class RigConfig:
     stop_stiffness_n_per_m: float = 5.0e7
     """Stiffness of an end stop's contact [N/m]."""
     stop_damping_ratio: float = 0.2
+    mount_stiffness_n_per_m: float = 0.0
+    """Flexibility of the actuator's mount on floor i [N/m]; 0 for a rigid mount. A plant
+    mismatch: the identified Eqn 3.1 knows nothing of it."""
+    mount_damping_ratio: float = 0.02
+    piston_friction_n: float = 0.0
+    """Coulomb friction of the piston's seals [N]; 0 for none (a plant mismatch)."""
     noise_seed: int = 0
     accel_noise_rms_m_s2: float = 0.0
     force_noise_rms_n: float = 0.0
@@ -199,10 +205,14 @@ class RigConfig:
                      "stop_stiffness_n_per_m"):
             _check(getattr(self, name) > 0, f"{w}.{name}", "must be > 0")
         for name in ("stop_damping_ratio", "accel_noise_rms_m_s2", "force_noise_rms_n",
-                     "displacement_noise_rms_m"):
+                     "displacement_noise_rms_m", "mount_stiffness_n_per_m",
+                     "mount_damping_ratio", "piston_friction_n"):
             _check(getattr(self, name) >= 0, f"{w}.{name}", "must be >= 0")
         _check(not (self.kind == "twin" and self.table != "ideal"), f"{w}.table",
                "the numerical twin has an ideal table only; use kind = 'mujoco' for 'servo'")
+        _check(not (self.kind == "twin" and (self.mount_stiffness_n_per_m
+                                             or self.piston_friction_n)),
+               f"{w}.kind", "mount flexibility and piston friction need kind = 'mujoco'")
 
 
 RIG_KINDS = ("twin", "mujoco")
