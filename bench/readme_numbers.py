@@ -117,6 +117,52 @@ def bench_block(chichi):
     return "```\n" + "\n\n".join(out) + "\n```"
 
 
+def compensator_block(chichi):
+    """One row per compensator: the paper case on the MuJoCo rig without end stops, and a
+    case whose stroke stays inside +-78 mm with the stops in place."""
+    if chichi is None:
+        return "(needs ../shared/ground_motions/RSN1505_CHICHI_TCU068-E.AT2)"
+    cases = (("TCU068-E, 0.5 g; MuJoCo rig, end stops removed", {"file": str(chichi)},
+              {"kind": "mujoco", "end_stops": False}, {}),
+             ("TCU068-E, 0.5 g, high-passed at 0.5 Hz; CMS 140 kg; MuJoCo rig, end stops in place",
+              {"file": str(chichi), "highpass_hz": 0.5}, {"kind": "mujoco"}, {"mass_kg": 140.0}))
+    lines = ["| case | compensator | top RMS err. disp / vel / acc [%] | J1 [ms] | J2 [%] | "
+             "J3 [%] | peak stroke [mm] (limit +-78) | end-stop hits |", "|" + "---|" * 8]
+    for label, motion, rig, cms in cases:
+        for kind in ("none", "polynomial", "feedforward", "adaptive"):
+            cfg = RunConfig().replace(motion=motion, rig=rig, cms=cms, compensator={"kind": kind})
+            try:
+                s = simulation.run(cfg).summary
+            except UnstableRunError as exc:
+                lines.append(f"| {label} | {kind} | unstable at t = {exc.time_s:.2f} s | | | | | |")
+                continue
+            top, j, st = s["rms_error_percent"]["top"], s["interface_force"], s["stroke"]
+            lines.append(f"| {label} | {kind} | {fmt(top['displacement'], 3)} / "
+                         f"{fmt(top['velocity'], 3)} / {fmt(top['acceleration'], 3)} | "
+                         f"{fmt1(j['J1_ms'])} | {fmt(j['J2_percent'], 2)} | "
+                         f"{fmt(j['J3_percent'], 2)} | {st['peak_mm']:.1f}"
+                         f"{'' if st['within_limit'] else ' (exceeds)'} | "
+                         f"{s.get('rig', {}).get('end_stop_hits', '-')} |")
+    return "\n".join(lines)
+
+
+def bridge_block():
+    cmd = [sys.executable, str(ROOT / "bench" / "bench_bridge.py")]
+    text = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+    return "```\n$ python bench/bench_bridge.py\n" + text.rstrip() + "\n```"
+
+
+def replay_block(chichi):
+    out = []
+    for rig in ("twin", "mujoco"):
+        cmd = [sys.executable, str(ROOT / "bench" / "bench_replay.py"), "--rig", rig]
+        if chichi is not None:
+            cmd.append(str(chichi))
+        text = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+        out.append(f"$ python bench/bench_replay.py --rig {rig}\n" + text.rstrip())
+    return "```\n" + "\n\n".join(out) + "\n```"
+
+
 def sweep_block():
     """The example study: peak stroke and the delay margin of the paper building by CMS mass."""
     import shutil
@@ -164,12 +210,14 @@ def main():
     ap.add_argument("--write", type=Path)
     ap.add_argument("--shared", type=Path, default=ROOT.parent / "shared")
     ap.add_argument("--only", help="comma-separated blocks to re-measure "
-                                   "(results, loop, bench, sweep); default all")
+                                   "(results, loop, bench, sweep, compensators, bridge, replay); default all")
     a = ap.parse_args()
     chichi = a.shared / "ground_motions" / "RSN1505_CHICHI_TCU068-E.AT2"
     chichi = chichi if chichi.exists() else None
     makers = {"results": lambda: results_table(chichi), "loop": loop_table,
-              "bench": lambda: bench_block(chichi), "sweep": sweep_block}
+              "bench": lambda: bench_block(chichi), "sweep": sweep_block,
+              "compensators": lambda: compensator_block(chichi), "bridge": bridge_block,
+              "replay": lambda: replay_block(chichi)}
     names = a.only.split(",") if a.only else list(makers)
     blocks = {name: makers[name]() for name in names}
     for name, body in blocks.items():

@@ -44,6 +44,19 @@ Sign of the interface force (METHOD.md, :mod:`sstt_mj.actuator`)
     ``actuator.force`` is ``f_m``, the force on the separation floor; the motor
     ``actuator_force`` on joint ``piston`` gets ``F = -f_m``, which pushes the mass with
     ``+F`` and the floor with ``-F = f_m``. The load cell reports ``-F`` (= ``f_m``).
+
+Plant mismatches (``[rig]``; all 0 by default, and then the model is exactly the rigid one)
+    ``mount_stiffness_n_per_m > 0``: the cylinder (``CYLINDER_MASS_KG`` of floor i's mass)
+    sits on a slide joint ``mount`` on floor i (spring ``k``, dashpot ``2 zeta sqrt(k
+    m_eff)``, ``m_eff`` = reduced mass of cylinder and slab, :func:`mount_effective_mass`)
+    and carries the mass on the piston. ``piston_friction_n > 0``: Coulomb friction of the
+    seals as MuJoCo ``frictionloss`` on ``piston`` (cylinder-to-piston). The load cell is in
+    line with the piston rod: it measures the force transmitted to the mass, ``F`` plus the
+    seal friction, i.e. ``m_a`` times the mass's absolute acceleration; the controller sees
+    it and it is the interface force ``f_m`` of the metrics (floor i's 35 kg includes the
+    cylinder, so the force the CMS puts on that 35 kg is the piston force; the mount force is
+    internal to it). The force on the slab through the mount is :meth:`MuJoCoRig.floor_force`
+    (a diagnostic: it differs from ``f_m`` by the cylinder's inertia ``m_c a_c``).
 """
 
 from __future__ import annotations
@@ -63,6 +76,26 @@ a plain spring-damper: the constrained acceleration is ``(1 - d) a0 - k r - b v`
 ``(k, b) = -solref`` (direct mode), so the stop is ``K = m_eff k``, ``C = m_eff b`` to
 within ``d`` = 0.1 % (README, "End stops")."""
 _MOVED = "__moved"
+CYLINDER_MASS_KG = 5.0
+"""Mass of the actuator cylinder [kg] when it is on a flexible mount (assumed; the 911D's
+body is of this order). It is taken out of floor i's slab, so the floor total is kept."""
+FRICTION_SOLREF_TIMECONST_STEPS = 2.0
+FRICTION_SOLIMP = 0.99
+"""Seal friction as a MuJoCo dof friction constraint: time constant ``2 h`` (MuJoCo's
+smallest) and impedance 0.99, so while stuck the piston keeps 1 % of its unconstrained
+acceleration and its velocity is removed within a sample (README, "Plant mismatches")."""
+
+
+def mount_effective_mass(floor_mass: float, cylinder_mass: float = CYLINDER_MASS_KG) -> float:
+    """Reduced mass [kg] of the cylinder against floor i's slab, ``m_c m_s / (m_c + m_s)``.
+
+    The mass of the mount's mode when the mount is much stiffer than the stories (the slab
+    is then free on the mount's time scale) and the actuator a force source (the piston
+    force does not depend on the motion, so the controlled mass takes no part).
+    ``m_s = floor_mass - cylinder_mass``.
+    """
+    slab = floor_mass - cylinder_mass
+    return cylinder_mass * slab / (cylinder_mass + slab)
 
 
 # ---- the model ----------------------------------------------------------------------------
@@ -124,14 +157,44 @@ def build_spec(cfg, building: ShearBuilding) -> mujoco.MjSpec:
                                       cfg.rig.stop_damping_ratio, m_eff)
     d = STOP_IMPEDANCE
     piston.solimp_limit = [d, d, 0.001, 0.5, 2.0]
+    if cfg.rig.mount_stiffness_n_per_m > 0:
+        _add_mount(spec, n, building, cfg)
+        piston = spec.joint("piston")  # re-parenting made a new joint
+        # the stop is then between the mass and the cylinder on its mount
+        m_eff = 1.0 / (1.0 / cfg.cms.mass_kg + 1.0 / CYLINDER_MASS_KG)
+        piston.solref_limit = stop_solref(cfg.rig.stop_stiffness_n_per_m,
+                                          cfg.rig.stop_damping_ratio, m_eff)
+    if cfg.rig.piston_friction_n > 0:
+        piston.frictionloss = cfg.rig.piston_friction_n
+        piston.solref_friction = [FRICTION_SOLREF_TIMECONST_STEPS * cfg.integration.dt_s
+                                  / cfg.integration.substeps, 1.0]
+        piston.solimp_friction = [FRICTION_SOLIMP, FRICTION_SOLIMP, 0.001, 0.5, 2.0]
     cap = cfg.cms.force_capacity_n
     act = spec.actuator("actuator_force")
     act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
     act.forcerange = [-cap, cap]
 
     spec.option.timestep = cfg.integration.dt_s / cfg.integration.substeps
-    spec.key("home").qpos = [0.0] * (n + 2)  # table_x, story1..n, piston
+    mount = cfg.rig.mount_stiffness_n_per_m > 0
+    spec.key("home").qpos = [0.0] * (n + 2 + mount)  # table_x, story1..n, [mount], piston
     return spec
+
+
+def _add_mount(spec: mujoco.MjSpec, n: int, building: ShearBuilding, cfg) -> None:
+    """The cylinder on a slide ``mount`` on floor n, with mass; the mass on the cylinder."""
+    k = cfg.rig.mount_stiffness_n_per_m
+    m_eff = mount_effective_mass(building.floor_mass)
+    if not building.floor_mass > CYLINDER_MASS_KG:
+        raise ValueError(f"a flexible mount needs floor mass > {CYLINDER_MASS_KG} kg")
+    cyl = spec.body("cylinder")
+    joint = cyl.add_joint(name="mount", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0])
+    joint.stiffness = [k, 0.0, 0.0]
+    joint.damping = [2.0 * cfg.rig.mount_damping_ratio * np.sqrt(k * m_eff), 0.0, 0.0]
+    spec.geom("cylinder_barrel").mass = CYLINDER_MASS_KG
+    spec.geom(f"floor{n}_slab").mass = building.floor_mass - CYLINDER_MASS_KG
+    offset = np.asarray(spec.body("cms_mass").pos) - np.asarray(cyl.pos)
+    _move_body(spec, "cms_mass", cyl)
+    spec.body("cms_mass").pos = offset
 
 
 def build_model(cfg, building: ShearBuilding) -> mujoco.MjModel:
@@ -260,6 +323,11 @@ class MuJoCoRig:
         v0 = [int(m.joint(f"story{j}").dofadr[0]) for j in range(1, n + 1)]
         if q0 != list(range(q0[0], q0[0] + n)) or v0 != list(range(v0[0], v0[0] + n)):
             raise RuntimeError("story joints are not consecutive in qpos/qvel")
+        # plant mismatches: the mount's dof (or None), the piston's seal friction
+        self._vm = int(m.joint("mount").dofadr[0]) if cfg.rig.mount_stiffness_n_per_m > 0 \
+            else None
+        self._friction = float(cfg.rig.piston_friction_n) > 0
+        self._seal = 0.0
         self._u_force = m.actuator("actuator_force").id
         self._u_table = m.actuator("table_drive").id
         sadr = lambda name: int(m.sensor(name).adr[0])  # noqa: E731
@@ -317,6 +385,7 @@ class MuJoCoRig:
         self._events: list[dict] = []
         self._open = None
         self._steps, self._sampled_at = 0, -1
+        self._seal = self._slab = 0.0
         mujoco.mj_forward(m, d)
         if self.table_mode == "ideal":
             self._ctrl[self._u_table] = self._ideal_table_force(float(a_g0), 0.0)
@@ -326,6 +395,17 @@ class MuJoCoRig:
     def load_cell(self) -> float:
         """Measured interface force on the separation floor ``f_m`` [N] (``-F``)."""
         return self._force
+
+    def floor_force(self) -> float:
+        """Force on floor i's slab [N] in the ``f_m`` sense, without noise.
+
+        Rigid mount: the load cell's force (the massless cylinder is part of the floor).
+        Flexible mount: the mount's spring and dashpot force of the last sample, which
+        differs from ``f_m`` by the cylinder's inertial force ``m_c a_c`` (module docstring).
+        """
+        if self._vm is None:
+            return -float(self._sd[self._s_load]) - self._seal
+        return self._slab
 
     def step(self, command: float, table_accel: float) -> None:
         """One physics sample under valve ``command``; the table driven to ``table_accel``."""
@@ -340,7 +420,11 @@ class MuJoCoRig:
             self._xg += h * self._vg
             ctrl[self._u_table] = (self._servo_kp * (self._xg - self._table_lvdt)
                                    - self._servo_kd * self._qvel[self._vt])
+        if self._vm is not None:  # the mount force on the slab during this sample
+            self._slab = -float(self._passive[self._vm])
         mujoco.mj_step2(self.model, self.data)
+        if self._friction:
+            self._seal = self._seal_friction()
         mujoco.mj_step1(self.model, self.data)
         self._steps += 1
         self._measure()
@@ -415,8 +499,16 @@ class MuJoCoRig:
         if self._noisy:
             self._rng.standard_normal(out=self._z)
             np.multiply(self._z, self._sigma, out=self._noise)
-        self._force = -float(sd[self._s_load]) + self._noise[n + 1]
+        self._force = -float(sd[self._s_load]) - self._seal + self._noise[n + 1]
         self._table_lvdt = float(sd[self._s_table]) + self._noise[n + 3]
+
+    def _seal_friction(self) -> float:
+        """The seal friction's force on the mass [N] in the sample just integrated (the
+        piston's dof-friction constraint row; 0 when there is none)."""
+        d = self.data
+        rows = np.flatnonzero((d.efc_type[:d.nefc] == mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF)
+                              & (d.efc_id[:d.nefc] == self._vp))
+        return float(d.efc_force[rows].sum()) if len(rows) else 0.0
 
     def _track_stop(self, s: float) -> None:
         force = abs(float(self._constraint[self._vp]))

@@ -113,7 +113,7 @@ def write_recording(cfg, h: dict, summary: dict, path, magnification: float =
     u = h["u"]
 
     rec = rr.RecordingStream("sstt_mj")
-    blueprint = _blueprint(rrb, magnification)
+    blueprint = _blueprint(rrb, magnification, float(t[-1]))
     rec.save(str(path), default_blueprint=blueprint)
     idx = [rr.TimeColumn(TIMELINE, duration=ts)]
 
@@ -183,6 +183,10 @@ def write_recording(cfg, h: dict, summary: dict, path, magnification: float =
         "/compatibility/interface_force_error": h["achieved_force"] - h["base_shear"],
     }
     for ent, values in series.items():
+        style = _STYLE.get(ent.rsplit("/", 1)[-1])
+        if style is not None:
+            rec.log(ent, rr.SeriesLines(colors=[style[0]], widths=[style[1]],
+                                        names=[ent.rsplit("/", 1)[-1]]), static=True)
         rec.send_columns(ent, indexes=full,
                          columns=rr.Scalars.columns(scalars=np.asarray(values, float)))
     rec.flush()
@@ -190,11 +194,28 @@ def write_recording(cfg, h: dict, summary: dict, path, magnification: float =
     return path
 
 
+_STYLE = {  # series name -> (colour, line width)
+    "entire": ([40, 40, 40], 1.5), "substructured": ([230, 120, 20], 1.2),
+    "desired_base_shear": ([40, 40, 40], 1.5), "achieved": ([230, 120, 20], 1.2),
+    "sent_reference": ([60, 140, 220], 1.0), "stroke_mm": ([60, 140, 220], 1.5),
+    "limit_plus_mm": ([220, 30, 30], 1.0), "limit_minus_mm": ([220, 30, 30], 1.0),
+    "ground_accel": ([40, 40, 40], 1.5), "table_accel": ([230, 120, 20], 1.2),
+}
+
 SERIES_COUNT = 17
 """Number of scalar series :func:`write_recording` logs (checked by the tests)."""
 
 
-def _blueprint(rrb, magnification):
+def _blueprint(rrb, magnification, duration_s):
+    everything = rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.infinite(),
+                                      end=rrb.TimeRangeBoundary.infinite())
+    whole_run = rrb.TimeRange(start=rrb.TimeRangeBoundary.absolute(seconds=0.0),
+                              end=rrb.TimeRangeBoundary.absolute(seconds=duration_s))
+
+    def series(origin, name):
+        return rrb.TimeSeriesView(origin=origin, name=name, time_ranges=[everything],
+                                  axis_x=rrb.archetypes.TimeAxis(view_range=whole_run))
+
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
@@ -202,16 +223,14 @@ def _blueprint(rrb, magnification):
                 rrb.TextDocumentView(origin="/info", name="run"),
                 row_shares=[3, 1]),
             rrb.Vertical(
-                rrb.TimeSeriesView(origin="/force", name="interface force [N]"),
-                rrb.TimeSeriesView(origin="/top_floor/displacement",
-                                   name="top floor displacement [mm]"),
-                rrb.TimeSeriesView(origin="/top_floor/velocity", name="top floor velocity [m/s]"),
-                rrb.TimeSeriesView(origin="/top_floor/acceleration",
-                                   name="top floor abs. acceleration [m/s2]")),
+                series("/force", "interface force [N]"),
+                series("/top_floor/displacement", "top floor displacement [mm]"),
+                series("/top_floor/velocity", "top floor velocity [m/s]"),
+                series("/top_floor/acceleration", "top floor abs. acceleration [m/s2]")),
             rrb.Vertical(
-                rrb.TimeSeriesView(origin="/stroke", name="stroke [mm]"),
-                rrb.TimeSeriesView(origin="/table", name="table vs ground [m/s2]"),
-                rrb.TimeSeriesView(origin="/compatibility", name="compatibility errors")),
+                series("/stroke", "stroke [mm]"),
+                series("/table", "table vs ground [m/s2]"),
+                series("/compatibility", "compatibility errors")),
             column_shares=[3, 2, 2]),
         collapse_panels=True)
 

@@ -1,0 +1,307 @@
+"""The force-tracking test of the paper's Section 5 (its Fig. 7) on the MuJoCo rig.
+
+A sine reference (89 N at 6 Hz in the paper) drives the force loop ``reference ->
+controller (Eqn 3.2) -> actuator (Eqn 3.1) -> load cell`` at 4 kHz with the shake table held
+at rest (ideal table, zero acceleration) and the experimental floors as configured. The
+controller is the one the coupling loop runs (``simulation.build_loop(cfg, ...).controller``),
+the rig is :class:`~sstt_mj.mujoco_rig.MuJoCoRig` with the configured plant mismatches
+(mount flexibility, seal friction, load-cell noise, extra command delay).
+
+Measured
+    Amplitude ratio and phase lag of the load cell against the reference (least-squares fit
+    of ``a sin + b cos + c + d t`` over the steady part), beside the analytical closed loop
+    at the test frequency (continuous ``T`` and the 4 kHz loop ``Td`` of
+    :func:`controllers.design.loops`, and the 4 kHz loop with the extra command delay);
+    the residual of the measured force after removing that fit (RMS and the dominant
+    frequency of its Welch spectrum: the "extra vibrations" of the paper's rig); the same
+    for the force on floor i's slab (:meth:`MuJoCoRig.floor_force`); the piston stroke and
+    the mass's displacement relative to the table.
+
+Drift of the free mass
+    Under ``f = B sin(w t + phi)`` from rest the mass gains the mean velocity
+    ``B cos(phi) / (m_a w)`` and drifts into the stops. The mass starts with the opposite
+    velocity (from the analytical steady response), and the displacement fits carry a linear
+    trend ``c + d t`` that takes out what the start transient leaves.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import scipy.signal
+
+from controllers.design import loops
+from controllers.paper import controller_tf, plant_tf
+from controllers.runtime import discretize
+
+from .config import RunConfig
+
+
+# ---- analysis ---------------------------------------------------------------------------------
+def sine_fit(t, y, f_hz: float) -> dict:
+    """Least-squares ``y = a sin(w t) + b cos(w t) + c + d t`` [units of y].
+
+    Returns ``amplitude``, ``phase_deg`` (of ``y`` against ``sin(w t)``; negative is a
+    lag), ``offset``, ``trend`` [per s] and ``fitted`` (the fitted curve).
+    """
+    w = 2 * np.pi * f_hz
+    X = np.column_stack([np.sin(w * t), np.cos(w * t), np.ones_like(t), t - t[0]])
+    (a, b, c, d), *_ = np.linalg.lstsq(X, y, rcond=None)
+    return {"amplitude": float(np.hypot(a, b)), "phase_deg": float(np.degrees(np.arctan2(b, a))),
+            "offset": float(c), "trend": float(d), "fitted": X @ [a, b, c, d]}
+
+
+def residual(y, fitted, rate_hz: float, segment_s: float = 2.0) -> dict:
+    """RMS [units of y] of ``y - fitted`` and the peak of its Welch spectrum [Hz] (Hann,
+    ``segment_s`` segments; DC excluded)."""
+    e = np.asarray(y) - fitted
+    f, p = scipy.signal.welch(e, fs=rate_hz, nperseg=min(len(e), int(segment_s * rate_hz)))
+    k = 1 + int(np.argmax(p[1:]))
+    return {"rms": float(np.sqrt(np.mean(e**2))), "dominant_hz": float(f[k]),
+            "f": f, "psd": p}
+
+
+def analytical(cfg: RunConfig, f_hz: float) -> dict:
+    """The closed loop at ``f_hz``: gain and phase [deg] of the continuous loop, the 4 kHz
+    loop and the 4 kHz loop with ``interface.added_delay_s`` in it (rounded to samples, as
+    the actuator does)."""
+    itf, it = cfg.interface, cfg.integration
+    rate = it.substeps / it.dt_s
+    den = itf.controller_den or None
+    T, Td, _ = loops(itf.controller_reading, den, rate, itf.discretization)
+    d = int(round(itf.added_delay_s * rate))
+    Pd = discretize(plant_tf(), rate, "zoh")
+    Cd = discretize(controller_tf(itf.controller_reading, den=den), rate, itf.discretization)
+    s = 2j * np.pi * f_hz
+    z = np.exp(s / rate)
+    Ld = complex(Pd(z)) * complex(Cd(z)) * z ** (-d)
+    out = {}
+    for name, h in (("continuous", T(s)), ("discrete", Td(s)),
+                    ("discrete_with_delay", Ld / (1.0 + Ld))):
+        h = complex(h)
+        out[name] = {"ratio": abs(h), "phase_deg": float(np.degrees(np.angle(h)))}
+    out["delay_samples"] = d
+    return out
+
+
+# ---- the test -----------------------------------------------------------------------------------
+def run_force_test(cfg: RunConfig | None = None, amplitude_n: float = 89.0,
+                   frequency_hz: float = 6.0, duration_s: float = 5.0,
+                   steady_from_s: float = 1.0) -> dict:
+    """Run the sine force-tracking test on the MuJoCo rig (table at rest).
+
+    Parameters
+    ----------
+    cfg : RunConfig or None
+        Structure, controller, actuator and rig (its ``rig.kind`` is set to "mujoco",
+        ``rig.table`` to "ideal", ``interface.model`` to "cms"). None: the paper case.
+    amplitude_n, frequency_hz, duration_s : float
+        Reference ``amplitude_n sin(2 pi frequency_hz t)`` [N, Hz] for ``duration_s`` [s].
+    steady_from_s : float
+        Start of the steady part used by the fits [s].
+
+    Returns
+    -------
+    dict
+        ``summary`` (JSON-ready numbers) and the histories ``t`` [s], ``reference``,
+        ``force`` (load cell), ``floor_force`` [N], ``command`` [V], ``stroke``,
+        ``mass_disp`` (mass relative to the table) [m], ``analytical_force`` [N].
+    """
+    from .simulation import build_loop, building_from
+
+    cfg = (cfg or RunConfig()).replace(rig={"kind": "mujoco", "table": "ideal"},
+                                       interface={"model": "cms"})
+    if not 0 <= steady_from_s < duration_s:
+        raise ValueError("need 0 <= steady_from_s < duration_s")
+    loop = build_loop(cfg, building_from(cfg))
+    rig, ctrl = loop.rig, loop.controller
+    rate, w = rig.physics_rate_hz, 2 * np.pi * frequency_hz
+    an = analytical(cfg, frequency_hz)
+    ref_an = an["discrete_with_delay"]
+
+    n = int(round(duration_s * rate))
+    t = np.arange(n + 1) / rate
+    r = amplitude_n * np.sin(w * t)
+    ss = t >= steady_from_s
+    m_a = rig.cms_mass
+    B, phi = amplitude_n * ref_an["ratio"], np.radians(ref_an["phase_deg"])
+    # The mass is pushed with -f_m: v_k = v0 - (h / m_a) sum_{j<=k} f_j (Euler). Its mean
+    # over the steady part is zero for the v0 below, with f_j the force of the loop without
+    # the rig's mismatches (controller and actuator alone: exact when there are none).
+    f_lin = _loop_without_rig(ctrl, rig.actuator, r)
+    v0 = np.mean(np.cumsum(f_lin)[ss]) / (m_a * rate)
+    rig.reset(0.0)
+    ctrl.reset()
+    import mujoco
+
+    rig.data.qvel[rig._vp] = v0
+    mujoco.mj_forward(rig.model, rig.data)
+    y, ff, u, stroke, xm = (np.zeros(n + 1) for _ in range(5))
+    qpos, qt = rig.data.qpos, rig._qt
+    y[0] = rig.load_cell()
+    for k in range(n):
+        u[k] = ctrl.step(r[k], y[k])
+        rig.step(u[k], 0.0)
+        y[k + 1] = rig.load_cell()
+        ff[k + 1] = rig.floor_force()
+        stroke[k + 1] = rig.sample()[5]
+        xm[k + 1] = qpos.sum() - qpos[qt]  # nested slides: the mass relative to the table
+    warnings = rig.warnings()
+
+    fit = sine_fit(t[ss], y[ss], frequency_hz)
+    res = residual(y[ss], fit["fitted"], rate)
+    ffit = sine_fit(t[ss], ff[ss], frequency_hz)
+    fres = residual(ff[ss], ffit["fitted"], rate)
+    sfit, mfit = sine_fit(t[ss], stroke[ss], frequency_hz), sine_fit(t[ss], xm[ss], frequency_hz)
+    closed_form = fit["amplitude"] / (m_a * w**2)
+    summary = {
+        "amplitude_n": amplitude_n, "frequency_hz": frequency_hz, "duration_s": duration_s,
+        "steady_from_s": steady_from_s, "rate_hz": rate,
+        "mismatch": {"mount_stiffness_n_per_m": cfg.rig.mount_stiffness_n_per_m,
+                     "mount_damping_ratio": cfg.rig.mount_damping_ratio,
+                     "piston_friction_n": cfg.rig.piston_friction_n,
+                     "force_noise_rms_n": cfg.rig.force_noise_rms_n,
+                     "added_delay_s": cfg.interface.added_delay_s},
+        "measured": {"amplitude_ratio": fit["amplitude"] / amplitude_n,
+                     "phase_lag_deg": -fit["phase_deg"],
+                     "residual_rms_n": res["rms"], "residual_dominant_hz": res["dominant_hz"]},
+        "floor_force": {"amplitude_ratio": ffit["amplitude"] / amplitude_n,
+                        "phase_lag_deg": -ffit["phase_deg"], "residual_rms_n": fres["rms"],
+                        "residual_dominant_hz": fres["dominant_hz"]},
+        "analytical": {k: ({"amplitude_ratio": v["ratio"], "phase_lag_deg": -v["phase_deg"]}
+                           if isinstance(v, dict) else v) for k, v in an.items()},
+        "displacement": {"stroke_amplitude_m": sfit["amplitude"],
+                         "peak_stroke_m": float(np.max(np.abs(stroke))),
+                         "mass_amplitude_m": mfit["amplitude"],
+                         "mass_trend_m_per_s": mfit["trend"],
+                         "free_mass_closed_form_m": closed_form,
+                         "stroke_limit_m": cfg.cms.stroke_limit_m},
+        "controller": getattr(ctrl, "name", "?"),
+        "force_clamped_samples": int(rig.actuator.clamped_samples),
+        "end_stop_hits": len(rig.end_stop_events()),
+        "mujoco_warnings": warnings}
+    return {"summary": summary, "t": t, "reference": r, "force": y, "floor_force": ff,
+            "command": u, "stroke": stroke, "mass_disp": xm,
+            "analytical_force": ref_an["ratio"] * amplitude_n * np.sin(w * t + phi),
+            "residual_spectrum": (res["f"], res["psd"])}
+
+
+def _loop_without_rig(ctrl, actuator, r) -> np.ndarray:
+    """The force ``f[k]`` of the loop closed on the actuator's own output (no MuJoCo)."""
+    ctrl.reset()
+    actuator.reset()
+    f = np.zeros(len(r))
+    for k in range(len(r) - 1):
+        f[k + 1] = actuator.step(ctrl.step(r[k], f[k]))
+    return f
+
+
+# ---- outputs ------------------------------------------------------------------------------------
+def figure(result: dict, path) -> Path:
+    """Fig. 7 of the paper: (a) reference and measured force, (b) piston displacement."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    s, t = result["summary"], result["t"]
+    show = t <= min(t[-1], s["steady_from_s"] + 1.0)
+    fig, (a, b) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
+    a.plot(t[show], result["reference"][show], "k--", lw=1, label="reference")
+    a.plot(t[show], result["analytical_force"][show], color="C2", lw=1,
+           label="analytical closed loop (steady)")
+    a.plot(t[show], result["force"][show], color="C0", lw=1, label="measured (load cell)")
+    if s["mismatch"]["mount_stiffness_n_per_m"]:
+        a.plot(t[show], result["floor_force"][show], color="C3", lw=0.7, alpha=0.7,
+               label="force on floor slab (mount)")
+    m = s["measured"]
+    a.set_title(f"a) {s['amplitude_n']:g} N, {s['frequency_hz']:g} Hz: ratio "
+                f"{m['amplitude_ratio']:.3f}, lag {m['phase_lag_deg']:.1f} deg, residual "
+                f"{m['residual_rms_n']:.2f} N RMS at {m['residual_dominant_hz']:.1f} Hz",
+                fontsize=9)
+    a.set_ylabel("interface force f_m [N]")
+    a.legend(fontsize=7, loc="upper right")
+    b.plot(t[show], 1e3 * result["stroke"][show], color="C1", lw=1, label="piston stroke")
+    b.plot(t[show], 1e3 * result["mass_disp"][show], color="C4", lw=1, ls=":",
+           label="mass relative to table")
+    b.set_ylabel("displacement [mm]")
+    b.set_xlabel("time [s]")
+    b.set_title("b) piston displacement", fontsize=9)
+    b.legend(fontsize=7, loc="upper right")
+    for ax in (a, b):
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def format_summary(s: dict) -> str:
+    m, an, d, fl = s["measured"], s["analytical"], s["displacement"], s["floor_force"]
+    lines = [f"force test: {s['amplitude_n']:g} N at {s['frequency_hz']:g} Hz, "
+             f"{s['duration_s']:g} s (fits from {s['steady_from_s']:g} s); mismatch "
+             + ", ".join(f"{k} = {v:g}" for k, v in s["mismatch"].items()),
+             "                      amplitude ratio   phase lag [deg]"]
+    lines.append(f"  measured            {m['amplitude_ratio']:12.4f}   {m['phase_lag_deg']:12.2f}")
+    for k in ("continuous", "discrete", "discrete_with_delay"):
+        lines.append(f"  analytical {k:<20s}{an[k]['amplitude_ratio']:7.4f}   "
+                     f"{an[k]['phase_lag_deg']:12.2f}")
+    lines.append(f"  residual (extra vibration) of the load cell: {m['residual_rms_n']:.3f} N "
+                 f"RMS, dominant {m['residual_dominant_hz']:.2f} Hz")
+    lines.append(f"  force on the floor slab: ratio {fl['amplitude_ratio']:.4f}, residual "
+                 f"{fl['residual_rms_n']:.3f} N RMS at {fl['residual_dominant_hz']:.2f} Hz")
+    lines.append(f"  piston stroke: amplitude {1e3 * d['stroke_amplitude_m']:.3f} mm, peak "
+                 f"{1e3 * d['peak_stroke_m']:.3f} mm (limit {1e3 * d['stroke_limit_m']:g})")
+    lines.append(f"  mass relative to the table: {1e3 * d['mass_amplitude_m']:.4f} mm; free mass "
+                 f"F/(m_a w^2) = {1e3 * d['free_mass_closed_form_m']:.4f} mm")
+    if s["mujoco_warnings"]:
+        lines.append(f"  MuJoCo warnings: {s['mujoco_warnings']}")
+    return "\n".join(lines)
+
+
+def write_outputs(result: dict, out) -> dict:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"png": figure(result, out / "force_test.png"), "json": out / "force_test.json"}
+    paths["json"].write_text(json.dumps(result["summary"], indent=1))
+    return paths
+
+
+# ---- command line -------------------------------------------------------------------------------
+def add_force_test_parser(subparsers) -> argparse.ArgumentParser:
+    """Add ``sstt force-test`` to an argparse ``subparsers`` object."""
+    p = subparsers.add_parser("force-test", help="the paper's sine force-tracking test "
+                                                 "(Section 5, Fig. 7) on the MuJoCo rig")
+    p.add_argument("--config", type=Path, help="TOML configuration (structure, controller, rig)")
+    p.add_argument("--amplitude", type=float, default=89.0, help="reference amplitude [N]")
+    p.add_argument("--frequency", type=float, default=6.0, help="reference frequency [Hz]")
+    p.add_argument("--duration", type=float, default=5.0, help="test length [s]")
+    p.add_argument("--steady-from", type=float, default=1.0,
+                   help="start of the fitted steady part [s]")
+    p.add_argument("--mount-stiffness", type=float, help="actuator mount stiffness [N/m]")
+    p.add_argument("--friction", type=float, help="piston seal Coulomb friction [N]")
+    p.add_argument("--force-noise", type=float, help="load-cell noise RMS [N]")
+    p.add_argument("--added-delay", type=float, help="extra command delay [s]")
+    p.add_argument("--out", type=Path, default=Path("force_test"), help="output folder")
+    p.set_defaults(func=cmd_force_test)
+    return p
+
+
+def cmd_force_test(args) -> int:
+    """Run the test, print the numbers, write ``force_test.png`` and ``force_test.json``."""
+    cfg = RunConfig.load(args.config) if args.config else RunConfig()
+    rig = {k: v for k, v in (("mount_stiffness_n_per_m", args.mount_stiffness),
+                             ("piston_friction_n", args.friction),
+                             ("force_noise_rms_n", args.force_noise)) if v is not None}
+    itf = {} if args.added_delay is None else {"added_delay_s": args.added_delay}
+    cfg = cfg.replace(rig=dict(rig, kind="mujoco"), interface=itf)
+    result = run_force_test(cfg, args.amplitude, args.frequency, args.duration,
+                            args.steady_from)
+    print(format_summary(result["summary"]))
+    for p in write_outputs(result, args.out).values():
+        print(f"wrote {p}")
+    return 0
