@@ -406,6 +406,49 @@ def format_errors(result: dict) -> str:
     return "\n".join(lines)
 
 
+# ---- virtual plants ------------------------------------------------------------------------
+def _actuator(rate_hz: float):
+    from sstt_mj.actuator import IdentifiedActuator
+
+    return IdentifiedActuator(rate_hz)
+
+
+class MuJoCoRigPlant:
+    """The MuJoCo rig as a fixed-base plant: ``step(valve command [V]) -> load cell [N]``.
+
+    The table is held at rest (ideal table, zero acceleration), the floors are as
+    configured, the actuator is the rig's own (Eqn 3.1, plus ``interface.added_delay_s``).
+    The load cell is read in the ``f_m`` sense, the sense of Eqn 3.1's output.
+    """
+
+    def __init__(self, rig):
+        self.rig = rig
+
+    def reset(self) -> None:
+        self.rig.reset(0.0)
+
+    def step(self, command: float) -> float:
+        self.rig.step(command, 0.0)
+        return self.rig.load_cell()
+
+
+def mujoco_rig_plant(config=None, rate_hz: float = CONTROL_RATE_HZ) -> MuJoCoRigPlant:
+    """:class:`MuJoCoRigPlant` of a configuration file (None: the paper case)."""
+    from sstt_mj.actuator import IdentifiedActuator
+    from sstt_mj.config import RunConfig
+    from sstt_mj.mujoco_rig import MuJoCoRig
+    from sstt_mj.simulation import building_from
+
+    cfg = RunConfig.load(config) if config else RunConfig()
+    cfg = cfg.replace(rig={"kind": "mujoco", "table": "ideal"})
+    phys = cfg.integration.substeps / cfg.integration.dt_s
+    if abs(phys - rate_hz) > 1e-9 * rate_hz:
+        raise IdentificationError(f"the rig runs at {phys:g} Hz, not --rate {rate_hz:g}")
+    delay = int(round(cfg.interface.added_delay_s * phys))
+    act = IdentifiedActuator(phys, cfg.cms.force_capacity_n, delay_samples=delay)
+    return MuJoCoRigPlant(MuJoCoRig(cfg, building_from(cfg), act))
+
+
 # ---- command line -------------------------------------------------------------------------
 def _ints(text):
     try:
@@ -424,6 +467,12 @@ def add_identify_parser(subparsers) -> argparse.ArgumentParser:
                      help="test the virtual fixed-base actuator (Eqn 3.1 at 4 kHz)")
     src.add_argument("--file", type=Path, help="recorded test: CSV (columns command,force) "
                                                "or NPZ (keys command, force)")
+    p.add_argument("--rig", choices=["actuator", "mujoco"], default="actuator",
+                   help="virtual test on the actuator model alone (default) or on the "
+                        "MuJoCo rig with its table at rest (valve command in, load cell out)")
+    p.add_argument("--config", type=Path,
+                   help="with --rig mujoco: TOML configuration of the rig (e.g. a mount "
+                        "stiffness or friction to see what identification makes of them)")
     p.add_argument("--rate", type=float, default=CONTROL_RATE_HZ, help="sample rate [Hz]")
     p.add_argument("--duration", type=float, default=60.0, help="virtual test length [s]")
     p.add_argument("--rms", type=float, default=1.0, help="virtual test command RMS [V]")
@@ -441,11 +490,13 @@ def cmd_identify(args) -> int:
     rate = float(args.rate)
     try:
         if args.virtual:
-            from sstt_mj.actuator import IdentifiedActuator
-
-            x, y = white_noise_test(IdentifiedActuator(rate), args.duration, rate,
-                                    rms_v=args.rms, seed=args.seed)
-            lead, source = 0.5 if args.lead is None else args.lead, "virtual actuator"
+            rig = getattr(args, "rig", "actuator")
+            plant = (mujoco_rig_plant(getattr(args, "config", None), rate) if rig == "mujoco"
+                     else _actuator(rate))
+            x, y = white_noise_test(plant, args.duration, rate, rms_v=args.rms,
+                                    seed=args.seed)
+            lead = 0.5 if args.lead is None else args.lead
+            source = "MuJoCo rig (table at rest)" if rig == "mujoco" else "virtual actuator"
         else:
             x, y = load_record(args.file, rate)
             lead, source = 0.0 if args.lead is None else args.lead, str(args.file)

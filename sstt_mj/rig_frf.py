@@ -1,0 +1,195 @@
+"""Closed-loop frequency response of the force loop, measured on the MuJoCo rig.
+
+Band-limited Gaussian noise is the force reference of the loop ``reference -> controller
+(Eqn 3.2, the coupling loop's own object) -> actuator (Eqn 3.1) -> load cell`` at 4 kHz,
+with the shake table held at rest (ideal table, zero acceleration) and the floors as
+configured. The FRF is the H1 estimate ``P_ry / P_rr`` (``scipy.signal.csd`` /
+``welch``, Hann window, 50 % overlap) with its coherence, compared with the analytical
+closed loop of :func:`controllers.design.loops`: continuous ``T(s)`` and the 4 kHz loop.
+
+Sample alignment: the reference ``r[k]`` and the load cell ``y[k]`` are taken at the same
+instant ``t_k``; the controller's command from them is held over the next sample and the
+force at its end is ``y[k+1]``: exactly the discrete loop ``Td(z)``. The continuous ``T``
+differs from ``Td`` by the ZOH's half-sample delay seen through the sensitivity
+(``docs/controllers.md``: about 0.7 deg at 10 Hz, 1.7 deg at 30 Hz).
+
+The mass drifts under a random force (its velocity is the integral of the force), so the
+band starts at ``band_hz[0]`` (4th-order Butterworth band-pass) and the default rig runs
+without end stops; the stroke it would need is reported.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import scipy.signal
+
+from controllers.design import loops
+
+from .config import RunConfig
+
+REPORT_FREQUENCIES_HZ = (0.5, 1.0, 2.5, 5.0, 10.0, 20.0, 30.0)
+
+
+def measure(cfg: RunConfig | None = None, duration_s: float = 60.0, rms_n: float = 200.0,
+            band_hz=(0.2, 60.0), seed: int = 0, segment_s: float = 8.0) -> dict:
+    """Drive the force loop on the MuJoCo rig with noise; estimate its FRF.
+
+    Parameters
+    ----------
+    cfg : RunConfig or None
+        The rig (``rig.kind`` becomes "mujoco", ``rig.table`` "ideal", ``interface.model``
+        "cms"). None: the paper case without end stops.
+    duration_s : float
+        Length of the test [s].
+    rms_n : float
+        RMS of the force reference [N].
+    band_hz : (float, float)
+        Pass band of the reference noise [Hz].
+    seed : int
+        Noise seed.
+    segment_s : float
+        Welch segment [s] (resolution ``1 / segment_s``; 8 s puts 4 bins below 0.5 Hz).
+
+    Returns
+    -------
+    dict
+        ``f`` [Hz], ``H`` (H1, complex), ``coherence``, ``T`` and ``Td`` (analytical, at
+        ``f``), ``errors`` {f: gain_db, phase_deg against Td and T}, ``peak_stroke_m``,
+        ``mujoco_warnings``, ``t``, ``reference``, ``force``.
+    """
+    from .simulation import build_loop, building_from
+
+    cfg = cfg or RunConfig().replace(rig={"end_stops": False})
+    cfg = cfg.replace(rig={"kind": "mujoco", "table": "ideal"}, interface={"model": "cms"})
+    loop = build_loop(cfg, building_from(cfg))
+    rig, ctrl = loop.rig, loop.controller
+    rate = rig.physics_rate_hz
+    n = int(round(duration_s * rate))
+    rng = np.random.default_rng(seed)
+    sos = scipy.signal.butter(4, band_hz, btype="bandpass", fs=rate, output="sos")
+    r = scipy.signal.sosfilt(sos, rng.standard_normal(n))
+    r *= rms_n / np.sqrt(np.mean(r**2))
+    y, stroke = np.zeros(n), np.zeros(n)
+    rig.reset(0.0)
+    ctrl.reset()
+    y[0] = rig.load_cell()
+    for k in range(n - 1):
+        rig.step(ctrl.step(r[k], y[k]), 0.0)
+        y[k + 1] = rig.load_cell()
+        stroke[k + 1] = rig.sample()[5]
+    nper = int(segment_s * rate)
+    f, pry = scipy.signal.csd(r, y, fs=rate, nperseg=nper)
+    _, prr = scipy.signal.welch(r, fs=rate, nperseg=nper)
+    _, coh = scipy.signal.coherence(r, y, fs=rate, nperseg=nper)
+    H = pry / np.where(prr > 0, prr, np.inf)
+    itf = cfg.interface
+    T, Td, _ = loops(itf.controller_reading, itf.controller_den or None, rate,
+                     itf.discretization)
+    s = 2j * np.pi * f
+    out = {"f": f, "H": H, "coherence": coh, "T": T(s), "Td": Td(s), "rate_hz": rate,
+           "duration_s": duration_s, "rms_n": rms_n, "band_hz": tuple(band_hz),
+           "segment_s": segment_s, "peak_stroke_m": float(np.max(np.abs(stroke))),
+           "mujoco_warnings": rig.warnings(), "t": np.arange(n) / rate, "reference": r,
+           "force": y}
+    out["errors"] = errors_at(out, REPORT_FREQUENCIES_HZ)
+    return out
+
+
+def errors_at(result: dict, freqs) -> dict:
+    """Measured against analytical at ``freqs`` [Hz] (nearest FRF bin): ``gain_db`` and
+    ``phase_deg`` of ``H / Td`` and of ``H / T``, and the coherence there."""
+    f, H = result["f"], result["H"]
+    out = {}
+    for fr in freqs:
+        k = int(np.argmin(np.abs(f - fr)))
+        row = {"f_bin_hz": float(f[k]), "coherence": float(result["coherence"][k])}
+        for name in ("Td", "T"):
+            q = H[k] / result[name][k]
+            row[f"gain_db_vs_{name}"] = float(20 * np.log10(abs(q)))
+            row[f"phase_deg_vs_{name}"] = float(np.degrees(np.angle(q)))
+        out[fr] = row
+    return out
+
+
+def format_errors(result: dict) -> str:
+    lines = [f"rig FRF: {result['duration_s']:g} s of {result['rms_n']:g} N RMS noise "
+             f"({result['band_hz'][0]:g}-{result['band_hz'][1]:g} Hz), Welch "
+             f"{result['segment_s']:g} s segments; peak stroke "
+             f"{1e3 * result['peak_stroke_m']:.1f} mm",
+             "  f [Hz]  coherence   vs 4 kHz loop dB / deg    vs continuous dB / deg"]
+    for fr, e in result["errors"].items():
+        lines.append(f"  {fr:6g}  {e['coherence']:9.6f}   {e['gain_db_vs_Td']:+8.4f} / "
+                     f"{e['phase_deg_vs_Td']:+7.3f}       {e['gain_db_vs_T']:+8.4f} / "
+                     f"{e['phase_deg_vs_T']:+7.3f}")
+    if result["mujoco_warnings"]:
+        lines.append(f"  MuJoCo warnings: {result['mujoco_warnings']}")
+    return "\n".join(lines)
+
+
+def figure(result: dict, path) -> Path:
+    """Bode plot: measured H1 against the continuous and 4 kHz analytical loops."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    f = result["f"]
+    sel = (f >= 0.3) & (f <= 60.0)
+    fig, (ag, ap, ac) = plt.subplots(3, 1, sharex=True, figsize=(7, 7),
+                                     gridspec_kw={"height_ratios": [3, 3, 1]})
+    for key, label, style in (("H", "measured on the MuJoCo rig (H1)", "."),
+                              ("T", "analytical, continuous", "-"),
+                              ("Td", "analytical, 4 kHz", "--")):
+        h = result[key][sel]
+        kw = {"ms": 3} if style == "." else {"lw": 1}
+        ag.semilogx(f[sel], 20 * np.log10(np.abs(h)), style, label=label, **kw)
+        ap.semilogx(f[sel], np.degrees(np.unwrap(np.angle(h))), style, **kw)
+    ac.semilogx(f[sel], result["coherence"][sel], ".", ms=3, color="C0")
+    ag.set_ylabel("gain [dB]")
+    ap.set_ylabel("phase [deg]")
+    ac.set_ylabel("coherence")
+    ac.set_xlabel("frequency [Hz]")
+    ag.set_title("force loop, reference to load cell: MuJoCo rig vs analytical")
+    ag.legend(fontsize=8)
+    for ax in (ag, ap, ac):
+        ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def add_rig_frf_parser(subparsers) -> argparse.ArgumentParser:
+    """Add ``sstt rig-frf`` to an argparse ``subparsers`` object."""
+    p = subparsers.add_parser("rig-frf", help="closed-loop FRF of the force loop measured "
+                                              "on the MuJoCo rig (noise test, Welch H1)")
+    p.add_argument("--config", type=Path, help="TOML configuration (rig, controller)")
+    p.add_argument("--duration", type=float, default=60.0, help="test length [s]")
+    p.add_argument("--rms", type=float, default=200.0, help="reference RMS [N]")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=Path, default=Path("rig_frf"), help="output folder")
+    p.set_defaults(func=cmd_rig_frf)
+    return p
+
+
+def cmd_rig_frf(args) -> int:
+    """Measure, print the errors at 0.5-30 Hz, write ``rig_frf.png`` and ``rig_frf.json``."""
+    cfg = RunConfig.load(args.config) if args.config else None
+    result = measure(cfg, args.duration, args.rms, seed=args.seed)
+    print(format_errors(result))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    png = figure(result, out / "rig_frf.png")
+    js = out / "rig_frf.json"
+    js.write_text(json.dumps({k: result[k] for k in ("duration_s", "rms_n", "band_hz",
+                                                     "segment_s", "rate_hz", "peak_stroke_m",
+                                                     "mujoco_warnings")}
+                             | {"errors": {str(k): v for k, v in result["errors"].items()}},
+                             indent=1))
+    print(f"wrote {png}\nwrote {js}")
+    return 0
