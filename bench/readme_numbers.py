@@ -163,6 +163,43 @@ def replay_block(chichi):
     return "```\n" + "\n\n".join(out) + "\n```"
 
 
+def force_block():
+    """The paper's Section 5 force test (89 N, 6 Hz) on the MuJoCo rig, with mismatches."""
+    from sstt_mj.force_test import figure, run_force_test
+
+    cases = (("none (the identified model)", {}, {}),
+             ("flexible mount, 2e6 N/m", {"mount_stiffness_n_per_m": 2e6}, {}),
+             ("piston friction, 10 N", {"piston_friction_n": 10.0}, {}),
+             ("mount 2e6 N/m + friction 10 N",
+              {"mount_stiffness_n_per_m": 2e6, "piston_friction_n": 10.0}, {}),
+             ("load-cell noise, 1 N RMS", {"force_noise_rms_n": 1.0}, {}),
+             ("command delay, 1 ms", {}, {"added_delay_s": 0.001}))
+    lines = ["| plant mismatch | amplitude ratio | phase lag [deg] | load-cell residual "
+             "[N RMS] at [Hz] | floor-slab residual [N RMS] at [Hz] | piston stroke "
+             "amplitude [mm] |", "|" + "---|" * 6]
+    a = None
+    images = ROOT / "docs" / "images"
+    images.mkdir(parents=True, exist_ok=True)
+    for k, (label, rig, itf) in enumerate(cases):
+        res = run_force_test(RunConfig().replace(rig=rig, interface=itf))
+        s = res["summary"]
+        a = a or s["analytical"]
+        m, fl = s["measured"], s["floor_force"]
+        lines.append(f"| {label} | {m['amplitude_ratio']:.4f} | {m['phase_lag_deg']:.2f} | "
+                     f"{m['residual_rms_n']:.2f} at {m['residual_dominant_hz']:.1f} | "
+                     f"{fl['residual_rms_n']:.2f} at {fl['residual_dominant_hz']:.1f} | "
+                     f"{s['displacement']['stroke_amplitude_m'] * 1e3:.2f} |")
+        if k == 3:
+            figure(res, images / "force_test_mount_friction.png")
+    lines.append(f"| analytical closed loop, continuous / 4 kHz | "
+                 f"{a['continuous']['amplitude_ratio']:.4f} / "
+                 f"{a['discrete']['amplitude_ratio']:.4f} | "
+                 f"{a['continuous']['phase_lag_deg']:.2f} / {a['discrete']['phase_lag_deg']:.2f}"
+                 " | | | |")
+    return ("\n".join(lines) + "\n\n![force test with mount and friction]"
+            "(docs/images/force_test_mount_friction.png)")
+
+
 def sweep_block():
     """The example study: peak stroke and the delay margin of the paper building by CMS mass."""
     import shutil
@@ -210,14 +247,14 @@ def main():
     ap.add_argument("--write", type=Path)
     ap.add_argument("--shared", type=Path, default=ROOT.parent / "shared")
     ap.add_argument("--only", help="comma-separated blocks to re-measure "
-                                   "(results, loop, bench, sweep, compensators, bridge, replay); default all")
+                                   "(results, loop, bench, sweep, compensators, bridge, replay, force); default all")
     a = ap.parse_args()
     chichi = a.shared / "ground_motions" / "RSN1505_CHICHI_TCU068-E.AT2"
     chichi = chichi if chichi.exists() else None
     makers = {"results": lambda: results_table(chichi), "loop": loop_table,
               "bench": lambda: bench_block(chichi), "sweep": sweep_block,
               "compensators": lambda: compensator_block(chichi), "bridge": bridge_block,
-              "replay": lambda: replay_block(chichi)}
+              "replay": lambda: replay_block(chichi), "force": force_block}
     names = a.only.split(",") if a.only else list(makers)
     blocks = {name: makers[name]() for name in names}
     for name, body in blocks.items():

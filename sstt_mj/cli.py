@@ -70,6 +70,11 @@ def _parser() -> argparse.ArgumentParser:
     add_identify_parser(sub)
     add_emulator_parser(sub)
     add_host_parser(sub)
+    from .force_test import add_force_test_parser
+    from .rig_frf import add_rig_frf_parser
+
+    add_force_test_parser(sub)
+    add_rig_frf_parser(sub)
 
     rd = sub.add_parser("render", help="offscreen video (MP4) of a run on the MuJoCo rig")
     rd.add_argument("folder", type=Path)

@@ -392,3 +392,66 @@ def test_render_run_writes_frames(tmp_path):
     if out.is_dir():
         assert len(list(out.glob("frame_*.png"))) == 5
     assert "5x" in (out.parent / "render_info.txt").read_text()
+
+
+# ---- plant mismatches: mount flexibility and seal friction -----------------------------------
+def test_flexible_mount_model():
+    """mount_stiffness > 0: the cylinder (5 kg, out of floor i's 35 kg) slides on ``mount``
+    with the configured spring and a dashpot 2 zeta sqrt(k m_eff); the mass rides on it."""
+    from sstt_mj.mujoco_rig import CYLINDER_MASS_KG, mount_effective_mass
+
+    k = 2.0e6
+    cfg = PAPER.replace(rig={"kind": "mujoco", "mount_stiffness_n_per_m": k})
+    m = build_model(cfg, building_from(cfg))
+    assert [m.joint(i).name for i in range(m.njnt)] == ["table_x", "story1", "story2",
+                                                        "mount", "piston"]
+    assert m.body(m.body("cms_mass").parentid[0]).name == "cylinder"
+    assert m.body("cylinder").mass[0] == CYLINDER_MASS_KG
+    assert m.body("floor2").mass[0] + m.body("cylinder").mass[0] == pytest.approx(35.0)
+    j = m.joint("mount")
+    m_eff = mount_effective_mass(35.0)
+    assert m_eff == pytest.approx(5 * 30 / 35)
+    assert m.jnt_stiffness[j.id] == k
+    assert m.dof_damping[j.dofadr[0]] == pytest.approx(2 * 0.02 * np.sqrt(k * m_eff))
+    assert m.jnt_limited[m.joint("piston").id]
+    assert m.key("home").qpos.shape == (5,)
+
+
+def test_load_cell_is_the_mass_inertial_force_with_friction_and_mount():
+    """Friction 10 N and a 2e6 N/m mount, a 6 Hz push: the load cell (in line with the
+    piston rod) equals -m_a times the mass's absolute acceleration to round-off, and the
+    seal force it includes never exceeds the friction level."""
+    cfg = PAPER.replace(rig={"kind": "mujoco", "piston_friction_n": 10.0,
+                             "mount_stiffness_n_per_m": 2.0e6})
+    rig = rig_for(cfg)
+    rig.reset(0.0)
+    m = rig.model
+    worst = seal = 0.0
+    for k in range(2000):
+        rig.step(80.0 * np.sin(2 * np.pi * 6 * k / 4000), 0.0)
+        a_mass = rig.data.qacc.sum()  # nested slides along x
+        worst = max(worst, abs(rig.load_cell() + 52.7 * a_mass))
+        seal = max(seal, abs(rig._seal))
+    assert_no_warnings(rig.data)
+    assert worst < 1e-9 * 80.0
+    assert 9.9 < seal <= 10.0 + 1e-9
+    assert m.dof_frictionloss[m.joint("piston").dofadr[0]] == 10.0
+
+
+def test_identification_on_the_mujoco_rig_recovers_eqn_3_1():
+    """`sstt identify --virtual --rig mujoco`: 60 s of 1 V RMS white noise into the rig's
+    valve, table at rest, the load cell out: Eqn 3.1 within 1 dB and 5 deg from 1 to 80 Hz
+    (the rig's actuator is Eqn 3.1 and the load cell reads its force). With a flexible mount
+    the identification is the same (bit-identical force: the actuator is a force source);
+    what it gives with seal friction is printed, not bounded."""
+    from controllers import identification as ident
+    from controllers.paper import plant_tf
+
+    f = np.linspace(1.0, 80.0, 800)
+    P = plant_tf()(2j * np.pi * f)
+    plant = ident.mujoco_rig_plant()
+    x, y = ident.white_noise_test(plant, 60.0, 4000.0, seed=0)
+    assert_no_warnings(plant.rig.data)
+    ratio = ident.identify(x, y, 4000.0, lead_samples=0.5)["fit"](2j * np.pi * f) / P
+    assert np.max(np.abs(20 * np.log10(np.abs(ratio)))) < 1.0
+    assert np.max(np.abs(np.degrees(np.angle(ratio)))) < 5.0

@@ -11,24 +11,25 @@ from sstt_mj.rig_frf import REPORT_FREQUENCIES_HZ, add_rig_frf_parser, cmd_rig_f
 
 @pytest.fixture(scope="module")
 def frf():
-    return measure(duration_s=40.0)
+    return measure(duration_s=60.0)
 
 
 def test_rig_frf_matches_the_analytical_closed_loop(frf):
-    """40 s of 200 N RMS noise, table at rest, Welch 8 s segments (9 averages), 0.5-30 Hz.
+    """60 s of 200 N RMS noise, table at rest, Welch 8 s segments (14 averages), 0.5-30 Hz.
 
     The rig is noise-free and linear, so the coherence is 1 but for leakage (> 0.999) and
-    the estimate's error is the leakage bias of a Hann window on an 8 s segment (the loop's
-    slowest pole has a 0.12 s time constant): measured <= 0.12 dB and 0.3 deg. Against the
-    4 kHz loop (what the rig runs): 0.2 dB, 0.5 deg. Against the continuous loop the ZOH's
+    the estimate's error is the leakage of a Hann window on 8 s segments of a random
+    record: random, falling with the number of averages (measured max over the band 0.52
+    deg with 40 s, 0.33 deg with 60 s, at 0.875 Hz; gain 0.04 dB). Against the 4 kHz loop
+    (what the rig runs): 0.1 dB, 0.75 deg. Against the continuous loop the ZOH's
     half-sample delay adds, through the sensitivity, up to 1.7 deg at 30 Hz (docs/
-    controllers.md): 0.2 dB, 2.5 deg.
+    controllers.md; measured 1.83 deg at 29.4 Hz): 0.2 dB, 2.5 deg.
     """
     assert frf["mujoco_warnings"] == {}
     f, H = frf["f"], frf["H"]
     band = (f >= 0.5) & (f <= 30.0)
     assert np.all(frf["coherence"][band] > 0.999)
-    for name, gain, phase in (("Td", 0.2, 0.5), ("T", 0.2, 2.5)):
+    for name, gain, phase in (("Td", 0.1, 0.75), ("T", 0.2, 2.5)):
         q = H[band] / frf[name][band]
         assert np.max(np.abs(20 * np.log10(np.abs(q)))) < gain, name
         assert np.max(np.abs(np.degrees(np.angle(q)))) < phase, name
