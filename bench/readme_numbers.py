@@ -181,7 +181,8 @@ def force_block():
     images = ROOT / "docs" / "images"
     images.mkdir(parents=True, exist_ok=True)
     for k, (label, rig, itf) in enumerate(cases):
-        res = run_force_test(RunConfig().replace(rig=rig, interface=itf))
+        res = run_force_test(RunConfig().replace(rig={"kind": "mujoco", **rig},
+                                                 interface=itf))
         s = res["summary"]
         a = a or s["analytical"]
         m, fl = s["measured"], s["floor_force"]
@@ -198,6 +199,12 @@ def force_block():
                  " | | | |")
     return ("\n".join(lines) + "\n\n![force test with mount and friction]"
             "(docs/images/force_test_mount_friction.png)")
+
+
+def sweep_bench_block():
+    cmd = [sys.executable, str(ROOT / "bench" / "bench_sweep.py")]
+    text = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+    return "```\n$ python bench/bench_sweep.py\n" + text.rstrip() + "\n```"
 
 
 def sweep_block():
@@ -247,24 +254,22 @@ def main():
     ap.add_argument("--write", type=Path)
     ap.add_argument("--shared", type=Path, default=ROOT.parent / "shared")
     ap.add_argument("--only", help="comma-separated blocks to re-measure "
-                                   "(results, loop, bench, sweep, compensators, bridge, replay, force); default all")
+                                   "(results, loop, bench, sweep, compensators, bridge, replay, force, sweep_bench); default all")
     a = ap.parse_args()
     chichi = a.shared / "ground_motions" / "RSN1505_CHICHI_TCU068-E.AT2"
     chichi = chichi if chichi.exists() else None
     makers = {"results": lambda: results_table(chichi), "loop": loop_table,
               "bench": lambda: bench_block(chichi), "sweep": sweep_block,
               "compensators": lambda: compensator_block(chichi), "bridge": bridge_block,
-              "replay": lambda: replay_block(chichi), "force": force_block}
+              "replay": lambda: replay_block(chichi), "force": force_block,
+              "sweep_bench": sweep_bench_block}
     names = a.only.split(",") if a.only else list(makers)
-    blocks = {name: makers[name]() for name in names}
-    for name, body in blocks.items():
-        print(f"## {name}\n{body}\n")
-    if a.write:
-        text = a.write.read_text()
-        for name, body in blocks.items():
-            text = replace_block(text, name, body)
-        a.write.write_text(text)
-        print(f"updated {a.write}")
+    for name in names:  # each block is written as soon as it is measured
+        body = makers[name]()
+        print(f"## {name}\n{body}\n", flush=True)
+        if a.write:
+            a.write.write_text(replace_block(a.write.read_text(), name, body))
+            print(f"updated {a.write} ({name})", flush=True)
 
 
 if __name__ == "__main__":
