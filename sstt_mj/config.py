@@ -26,6 +26,19 @@ class ConfigError(ValueError):
     """A configuration value or file that cannot be used."""
 
 
+def read_toml(path, error=None) -> dict:
+    """Parse a TOML file; a missing or malformed file raises ``error`` (ConfigError by
+    default) with a message naming the file."""
+    error = error or ConfigError
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise error(f"{path}: file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{path}: not valid TOML ({exc})") from None
+
+
 def _check(cond: bool, where: str, msg: str) -> None:
     if not cond:
         raise ConfigError(f"{where}: {msg}")
@@ -266,14 +279,7 @@ class RunConfig:
 
     @classmethod
     def load(cls, path) -> "RunConfig":
-        path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text())
-        except FileNotFoundError:
-            raise ConfigError(f"{path}: file not found") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{path}: not valid TOML ({exc})") from None
-        return cls.from_dict(data, where=str(path))
+        return cls.from_dict(read_toml(path), where=str(path))
 
     def replace(self, **sections: dict[str, Any]) -> "RunConfig":
         """A copy with some fields changed: ``cfg.replace(motion={"target_pga_g": 0.3})``."""

@@ -33,7 +33,6 @@ import math
 import os
 import sys
 import time
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator
@@ -41,7 +40,7 @@ from typing import Any, Iterator
 import pandas as pd
 import tomli_w
 
-from .config import ConfigError, RunConfig
+from .config import ConfigError, RunConfig, read_toml
 
 SPEC_KEYS = ("base_config", "base", "grid", "points", "map")
 STATUSES = ("ok", "unstable", "error")
@@ -187,12 +186,7 @@ def load_spec(path) -> Spec:
         Naming the spec file and the offending key or point.
     """
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise SweepError(f"{path}: file not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepError(f"{path}: not valid TOML ({exc})") from None
+    data = read_toml(path, SweepError)
     for key in data:
         if key not in SPEC_KEYS:
             raise SweepError(f"{path}: unknown top-level key {key!r} "
@@ -204,11 +198,9 @@ def load_spec(path) -> Spec:
         bc = Path(data["base_config"]).expanduser()
         bc = bc if bc.is_absolute() else here / bc
         try:
-            bc_data = tomllib.loads(bc.read_text())
-        except FileNotFoundError:
-            raise SweepError(f"{path}: base_config {str(bc)!r}: file not found") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise SweepError(f"{path}: base_config {str(bc)!r}: not valid TOML ({exc})") from None
+            bc_data = read_toml(bc, SweepError)
+        except SweepError as exc:
+            raise SweepError(f"{path}: base_config: {exc}") from None
         if bc_data.get("motion", {}).get("file"):
             bc_data["motion"]["file"] = _resolve_path(bc_data["motion"]["file"], bc.parent)
         base = RunConfig.from_dict(bc_data, where=str(bc)).to_dict()
