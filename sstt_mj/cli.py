@@ -139,13 +139,22 @@ def cmd_run(a) -> int:
     def progress(done):
         bar.update(done - bar.n)
 
-    result = simulation.run(cfg, progress=progress)
+    result = simulation.run(cfg, progress=progress, keep_unstable=True)
     bar.close()
     write_run(result, out, recording=not a.no_recording)
     print(f"sstt run: {cfg.structure.floors} floors split at {cfg.structure.split_floor}, "
           f"interface {cfg.interface.model}, rig {cfg.rig.kind}")
     print(summary_table(result.summary))
     print(f"  written to {out}")
+    if result.summary["status"] == "unstable":
+        s = result.summary
+        hits = s.get("rig", {}).get("end_stop_hits", 0)
+        hint = (f"; the mass hit the end stops {hits} times first (stroke demand beyond "
+                f"+-{s['stroke']['limit_mm']:.0f} mm: see --no-end-stops, cms.mass_kg or "
+                "--highpass)" if hits else "")
+        print(f"sstt: unstable: stopped at t = {s['unstable_at_s']:.3f} s ({s['reason']})"
+              f"{hint}; what was recorded up to then is in {out}", file=sys.stderr)
+        return 3
     return 0
 
 

@@ -27,9 +27,11 @@ import numpy as np
 class UnstableRunError(RuntimeError):
     """The coupled response diverged; ``time_s`` is when it was detected."""
 
-    def __init__(self, time_s: float, detail: str):
+    def __init__(self, time_s: float, detail: str, histories=None, steps: int = 0):
         super().__init__(f"unstable: the response diverged at t = {time_s:.3f} s ({detail})")
         self.time_s, self.detail = time_s, detail
+        self.histories, self.steps = histories, steps
+        """The histories up to the detection (``steps`` structural steps recorded)."""
 
 
 @dataclass
@@ -58,6 +60,19 @@ class Histories:
     force_fast: np.ndarray
     command_fast: np.ndarray
     extra: dict = field(default_factory=dict)
+
+    def truncated(self, steps: int) -> "Histories":
+        """The first ``steps`` structural steps (``steps + 1`` samples)."""
+        S = (len(self.t_fast) - 1) // (len(self.t) - 1)
+        out = {}
+        for k, v in vars(self).items():
+            if k == "extra":
+                out[k] = dict(v)
+            elif k.endswith("_fast"):
+                out[k] = v[: steps * S + 1].copy()
+            else:
+                out[k] = v[: steps + 1].copy()
+        return Histories(**out)
 
     def as_arrays(self) -> dict[str, np.ndarray]:
         out = {k: v for k, v in vars(self).items() if k != "extra"}
@@ -188,13 +203,13 @@ class CouplingLoop:
         peak = float(np.max(np.abs(H.u[n])))
         if not (peak <= self.divergence_limit_m) or not np.isfinite(H.achieved_force[n]):
             raise UnstableRunError(float(H.t[n]), f"peak floor displacement {peak:.3g} m, "
-                                   f"limit {self.divergence_limit_m:g} m")
+                                   f"limit {self.divergence_limit_m:g} m", H, n)
         clamped = getattr(getattr(self.rig, "actuator", None), "clamped_samples", 0)
         window = self.CHECK_EVERY * self.substeps
         if clamped - self._clamped_at_check > window // 2:
             raise UnstableRunError(float(H.t[n]), "the actuator sat at its force capacity "
                                    f"for {clamped - self._clamped_at_check} of the last "
-                                   f"{window} samples")
+                                   f"{window} samples", H, n)
         self._clamped_at_check = clamped
 
     def _record(self, H: Histories, n: int, shear: float, reference: float, command: float):

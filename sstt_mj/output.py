@@ -74,7 +74,10 @@ def summary_table(summary: dict) -> str:
     c = summary["compatibility_percent"]
     st = summary["stroke"]
     m = summary["motion"]
-    rows = [
+    rows = []
+    if summary.get("status") == "unstable":
+        rows.append(("STATUS", f"UNSTABLE, stopped at t = {summary['unstable_at_s']:.3f} s"))
+    rows += [
         ("motion", f"{m['name']} x {m['scale_factor']:.4f} (PGA {m['pga_g']:.3f} g, "
                    f"{m['duration_s']:.1f} s)"),
         ("top-floor RMS error, displacement", f"{top['displacement']:.3f} %"),

@@ -16,6 +16,10 @@ FIGURES = (("top_floor.png", "Top floor: entire vs substructured (like the paper
 def warnings(cfg, summary: dict) -> list[str]:
     """Everything a test engineer must not miss, in words."""
     out = []
+    if summary.get("status") == "unstable":
+        out.append(f"**The run went unstable and was stopped at t = "
+                   f"{summary['unstable_at_s']:.3f} s** ({summary['reason']}); everything "
+                   "here covers the run up to then.")
     st = summary["stroke"]
     if not st["within_limit"]:
         out.append(f"Stroke demand {st['peak_mm']:.1f} mm exceeds the actuator's "

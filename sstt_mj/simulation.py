@@ -13,7 +13,7 @@ from controllers.runtime import ForceController, PassThrough, StateSpaceFilter
 from .actuator import IdealActuator, IdentifiedActuator
 from .computational import ComputationalSubstructure
 from .config import ConfigError, RunConfig
-from .coupling import CouplingLoop, Histories
+from .coupling import CouplingLoop, Histories, UnstableRunError
 from .default_motion import default_motion
 from .experimental import NumericalTwin
 from .ground_motion import GroundMotion, load_motion
@@ -101,14 +101,26 @@ def build_loop(cfg: RunConfig, building: ShearBuilding) -> CouplingLoop:
                         it.divergence_limit_m, compensator)
 
 
-def run(cfg: RunConfig, progress=None) -> RunResult:
-    """Run the entire-structure reference and the substructured test; summarise them."""
+def run(cfg: RunConfig, progress=None, keep_unstable: bool = False) -> RunResult:
+    """Run the entire-structure reference and the substructured test; summarise them.
+
+    A diverging run raises :class:`~sstt_mj.coupling.UnstableRunError`; with
+    ``keep_unstable`` it returns instead what was recorded up to the detection, with
+    ``summary["status"] = "unstable"`` and the reason, so nothing of the run is lost.
+    """
     building = building_from(cfg)
     motion, factor = prepare_motion(cfg)
     it = cfg.integration
     ag_fast = physics_samples(motion, it.dt_s, it.substeps)
     loop = build_loop(cfg, building)
-    H = loop.run(ag_fast, it.dt_s, progress=progress)
+    status = {"status": "ok"}
+    try:
+        H = loop.run(ag_fast, it.dt_s, progress=progress)
+    except UnstableRunError as exc:
+        if not keep_unstable or exc.histories is None:
+            raise
+        H = exc.histories.truncated(exc.steps)
+        status = {"status": "unstable", "unstable_at_s": exc.time_s, "reason": exc.detail}
     entire = entire_response(building, H.ground_accel, it.dt_s, it.gamma, it.beta)
     summary = summarize(entire, H, it.dt_s, cfg.cms.stroke_limit_m)
     demand = motion.table_demand()
@@ -125,4 +137,5 @@ def run(cfg: RunConfig, progress=None) -> RunResult:
                                  int(getattr(loop.rig.actuator, "clamped_samples", 0))}
     if hasattr(loop.rig, "report"):
         summary["rig"] = loop.rig.report()
+    summary.update(status)
     return RunResult(cfg, motion, factor, entire, H, summary)

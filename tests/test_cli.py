@@ -70,3 +70,21 @@ def test_console_script_is_installed():
     r = subprocess.run([sys.executable, "-m", "sstt_mj.cli", "--help"], capture_output=True,
                        text=True)
     assert r.returncode == 0 and "run" in r.stdout
+
+
+def test_an_unstable_run_keeps_what_it_recorded(tmp_path, capsys):
+    """Ten times the paper's controller gain destabilises the force loop; the run stops
+    with exit code 3, says why, and its folder holds everything up to the detection."""
+    cfg = tmp_path / "unstable.toml"
+    cfg.write_text("[motion]\nduration_s = 20.0\n[interface]\n"
+                   "controller_den = [0.1, 34.4, 5339.4, 79560.0, 0.0]\n")
+    out = tmp_path / "run"
+    assert main(["run", "--config", str(cfg), "--out", str(out), "--quiet",
+                 "--no-recording"]) == 3
+    assert "unstable: stopped at t =" in capsys.readouterr().err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "unstable" and 0 < summary["unstable_at_s"] < 20
+    with np.load(out / "histories.npz") as h:
+        assert h["t"][-1] == pytest.approx(summary["unstable_at_s"])
+        assert np.all(np.isfinite(h["u"]))
+    assert "went unstable" in (out / "report.md").read_text()
