@@ -34,3 +34,15 @@ def test_paper_cms_case_is_stable_and_of_the_papers_order(chichi):
     for q, paper in (("displacement", 9.59), ("velocity", 10.08), ("acceleration", 9.64)):
         assert paper / 5 < top[q] < paper * 5, (q, top[q])
     assert 10 < s["interface_force"]["J1_ms"] < 50
+
+
+def test_feedforward_compensation_on_the_mujoco_rig_reaches_one_percent(chichi):
+    """Issue goal: top-floor RMS errors under 1 % on TCU068-E at 0.5 g. The virtual rig's
+    actuator is Eqn 3.1 itself, so the model-based inverse is exact but for the 4 kHz
+    discretisation and the base-shear predictor (measured ~0.05 %); 1 % is the goal."""
+    cfg = RunConfig().replace(motion={"file": chichi}, compensator={"kind": "feedforward"},
+                              rig={"kind": "mujoco", "end_stops": False})
+    s = simulation.run(cfg).summary
+    for q, v in s["rms_error_percent"]["top"].items():
+        assert v < 1.0, (q, v)
+    assert s["rig"]["mujoco_warnings"] == {} or not any(s["rig"]["mujoco_warnings"].values())
