@@ -172,6 +172,13 @@ def force_block():
              ("piston friction, 10 N", {"piston_friction_n": 10.0}, {}),
              ("mount 2e6 N/m + friction 10 N",
               {"mount_stiffness_n_per_m": 2e6, "piston_friction_n": 10.0}, {}),
+             ("mount 2e5 N/m + friction 5 N, load cell at the piston",
+              {"mount_stiffness_n_per_m": 2e5, "piston_friction_n": 5.0}, {}),
+             ("mount 2e5 N/m + friction 5 N, load cell at the mount",
+              {"mount_stiffness_n_per_m": 2e5, "piston_friction_n": 5.0, "load_cell": "mount"},
+              {}),
+             ("mount 5e4 N/m, load cell at the mount",
+              {"mount_stiffness_n_per_m": 5e4, "load_cell": "mount"}, {}),
              ("load-cell noise, 1 N RMS", {"force_noise_rms_n": 1.0}, {}),
              ("command delay, 1 ms", {}, {"added_delay_s": 0.001}))
     lines = ["| plant mismatch | amplitude ratio | phase lag [deg] | load-cell residual "

@@ -203,6 +203,10 @@ class RigConfig:
     """Flexibility of the actuator's mount on floor i [N/m]; 0 for a rigid mount. A plant
     mismatch: the identified Eqn 3.1 knows nothing of it."""
     mount_damping_ratio: float = 0.02
+    load_cell: str = "piston"
+    """Where the MuJoCo rig's load cell sits: "piston" (in line with the rod, the paper's
+    911D) or "mount" (between the actuator's flexible mount and floor i, so that the
+    controller feeds back the mount's dynamics; needs mount_stiffness_n_per_m > 0)."""
     piston_friction_n: float = 0.0
     """Coulomb friction of the piston's seals [N]; 0 for none (a plant mismatch)."""
     noise_seed: int = 0
@@ -214,6 +218,10 @@ class RigConfig:
         w = "rig"
         _check(self.kind in RIG_KINDS, f"{w}.kind", f"must be one of {RIG_KINDS}")
         _check(self.table in ("ideal", "servo"), f"{w}.table", "must be 'ideal' or 'servo'")
+        _check(self.load_cell in ("piston", "mount"), f"{w}.load_cell",
+               "must be 'piston' or 'mount'")
+        _check(self.load_cell == "piston" or self.mount_stiffness_n_per_m > 0,
+               f"{w}.load_cell", "'mount' needs a flexible mount (mount_stiffness_n_per_m > 0)")
         for name in ("servo_bandwidth_hz", "servo_damping_ratio", "table_mass_kg",
                      "stop_stiffness_n_per_m"):
             _check(getattr(self, name) > 0, f"{w}.{name}", "must be > 0")

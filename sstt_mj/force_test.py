@@ -286,6 +286,8 @@ def add_force_test_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--friction", type=float, help="piston seal Coulomb friction [N]")
     p.add_argument("--force-noise", type=float, help="load-cell noise RMS [N]")
     p.add_argument("--added-delay", type=float, help="extra command delay [s]")
+    p.add_argument("--load-cell", choices=["piston", "mount"],
+                   help="load cell in line with the piston (default) or at the flexible mount")
     p.add_argument("--out", type=Path, default=Path("force_test"), help="output folder")
     p.set_defaults(func=cmd_force_test)
     return p
@@ -296,7 +298,8 @@ def cmd_force_test(args) -> int:
     cfg = RunConfig.load(args.config) if args.config else RunConfig()
     rig = {k: v for k, v in (("mount_stiffness_n_per_m", args.mount_stiffness),
                              ("piston_friction_n", args.friction),
-                             ("force_noise_rms_n", args.force_noise)) if v is not None}
+                             ("force_noise_rms_n", args.force_noise),
+                             ("load_cell", args.load_cell)) if v is not None}
     itf = {} if args.added_delay is None else {"added_delay_s": args.added_delay}
     cfg = cfg.replace(rig=dict(rig, kind="mujoco"), interface=itf)
     result = run_force_test(cfg, args.amplitude, args.frequency, args.duration,

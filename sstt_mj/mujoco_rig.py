@@ -386,6 +386,7 @@ class MuJoCoRig:
         self._open = None
         self._steps, self._sampled_at = 0, -1
         self._seal = self._slab = 0.0
+        self._cell_at_mount = self.cfg.rig.load_cell == "mount"
         mujoco.mj_forward(m, d)
         if self.table_mode == "ideal":
             self._ctrl[self._u_table] = self._ideal_table_force(float(a_g0), 0.0)
@@ -499,7 +500,10 @@ class MuJoCoRig:
         if self._noisy:
             self._rng.standard_normal(out=self._z)
             np.multiply(self._z, self._sigma, out=self._noise)
-        self._force = -float(sd[self._s_load]) - self._seal + self._noise[n + 1]
+        if self._cell_at_mount:   # the mount's force on the slab, f_m sense
+            self._force = self._slab + self._noise[n + 1]
+        else:                     # in line with the piston: actuator force plus seal friction
+            self._force = -float(sd[self._s_load]) - self._seal + self._noise[n + 1]
         self._table_lvdt = float(sd[self._s_table]) + self._noise[n + 3]
 
     def _seal_friction(self) -> float:

@@ -114,3 +114,23 @@ def test_cli_writes_figure_and_summary(tmp_path, capsys):
     s = json.loads((tmp_path / "force_test.json").read_text())
     assert s["mismatch"]["piston_friction_n"] == 5.0 and s["mujoco_warnings"] == {}
     assert (tmp_path / "force_test.png").stat().st_size > 10000
+
+
+def test_a_load_cell_at_a_flexible_mount_makes_the_loop_ring():
+    """The controller was designed on Eqn 3.1 (fixed base, rigid mount). Read at a flexible
+    mount (2e5 N/m on the 5 kg cylinder: ~34 Hz), the feedback carries the mount's
+    resonance; excited by 5 N of seal friction the measured force rings at the odd
+    harmonic of 6 Hz nearest the mount (30 Hz), with about 2.7 times the residual of the
+    same rig read at the piston (where friction's 18 Hz third harmonic dominates); 2x and
+    24 Hz leave margin and still separate the two."""
+    rig = {"kind": "mujoco", "mount_stiffness_n_per_m": 2e5, "piston_friction_n": 5.0}
+    at_piston = run_force_test(RunConfig().replace(rig=rig))["summary"]["measured"]
+    at_mount = run_force_test(RunConfig().replace(rig={**rig, "load_cell": "mount"})
+                              )["summary"]["measured"]
+    assert at_mount["residual_rms_n"] > 2 * at_piston["residual_rms_n"]
+    assert at_mount["residual_dominant_hz"] >= 24.0
+
+
+def test_load_cell_at_the_mount_needs_a_flexible_mount():
+    with pytest.raises(ValueError, match="load_cell"):
+        RunConfig().replace(rig={"kind": "mujoco", "load_cell": "mount"})
