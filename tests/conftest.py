@@ -5,6 +5,10 @@ from pathlib import Path
 
 import pytest
 
+# MuJoCo picks its OpenGL backend when it first renders; offscreen here means EGL, and it
+# must be set before any test imports mujoco.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 
 @pytest.fixture(scope="session")
 def shared_dir() -> Path:

@@ -391,6 +391,12 @@ def test_render_run_writes_frames(tmp_path):
     assert out.exists()
     if out.is_dir():
         assert len(list(out.glob("frame_*.png"))) == 5
+    else:  # an MP4 through PyAV: 1 s at 4 fps is 5 frames of the requested size
+        import av
+        with av.open(str(out)) as video:
+            frames = [f.to_ndarray(format="rgb24") for f in video.decode(video=0)]
+        assert len(frames) == 5 and frames[0].shape == (120, 160, 3)
+        assert frames[0].std() > 1.0   # a picture, not a blank buffer
     assert "5x" in (out.parent / "render_info.txt").read_text()
 
 
