@@ -168,6 +168,9 @@ class CouplingLoop:
         rig, ctrl, comp = self.rig, self.controller, self.comp
         exact = self.delay_steps == 0
         ref_fast, force_fast, cmd_fast = H.reference_fast, H.force_fast, H.command_fast
+        # bound methods and a list of Python floats: the inner loop runs N * S times
+        ctrl_step, rig_step, load_cell = ctrl.step, rig.step, rig.load_cell
+        ag_list = ag_fast.tolist()
         for n in range(N):
             r = self.reference(H, n)
             k0 = n * S
@@ -182,13 +185,12 @@ class CouplingLoop:
                 force_fast[k0 + 1: k0 + S + 1] = f
                 cmd_fast[k0 + 1: k0 + S + 1] = f
             else:
-                for s in range(S):
-                    k = k0 + s
-                    u = ctrl.step(r, rig.load_cell())
-                    rig.step(u, ag_fast[k + 1])
-                    ref_fast[k + 1] = r
-                    cmd_fast[k + 1] = u
-                    force_fast[k + 1] = rig.load_cell()
+                for k in range(k0 + 1, k0 + S + 1):
+                    u = ctrl_step(r, load_cell())
+                    rig_step(u, ag_list[k])
+                    ref_fast[k] = r
+                    cmd_fast[k] = u
+                    force_fast[k] = load_cell()
             self.finish_step(H, n, r, u)
             if progress is not None and (n + 1) % 1000 == 0:
                 progress(n + 1)

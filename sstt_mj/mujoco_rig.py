@@ -344,6 +344,7 @@ class MuJoCoRig:
         self._constraint = d.qfrc_constraint
         self._story_q = d.qpos[q0[0]:q0[0] + n]
         self._story_v = d.qvel[v0[0]:v0[0] + n]
+        self._sum_below = np.tril(np.ones((n, n)))
 
         # the table drive: r = M^-1 e_table (M is constant for parallel slides)
         mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
@@ -444,8 +445,8 @@ class MuJoCoRig:
         """
         if self._sampled_at == self._steps:
             return self._sample
-        np.cumsum(self._story_q, out=self._u)
-        np.cumsum(self._story_v, out=self._v)
+        np.dot(self._sum_below, self._story_q, out=self._u)   # cumulative sums of drifts
+        np.dot(self._sum_below, self._story_v, out=self._v)   # (np.cumsum: 4x slower here)
         np.take(self._sd, self._s_accel, out=self._a)
         n = self.n_floors
         table = self._sd[self._s_table_accel]
