@@ -18,8 +18,7 @@ import math
 from dataclasses import dataclass
 
 from controllers.paper import FORCE_CAPACITY_N, STROKE_LIMIT_M
-
-G = 9.80665
+from sstt_mj import G
 
 
 @dataclass(frozen=True)

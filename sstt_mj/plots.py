@@ -6,6 +6,8 @@ from pathlib import Path
 
 import matplotlib
 
+from . import G
+
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
@@ -75,7 +77,7 @@ def ground_motion(result, path: Path) -> Path:
     """The input record: acceleration, and the velocity and displacement a table needs."""
     m = result.motion
     fig, axes = plt.subplots(3, 1, figsize=(9, 6), sharex=True)
-    for ax, y, label in zip(axes, (m.accel / 9.80665, m.velocity(), m.displacement()),
+    for ax, y, label in zip(axes, (m.accel / G, m.velocity(), m.displacement()),
                             ("accel. [g]", "velocity [m/s]", "displacement [m]")):
         ax.plot(m.time, y, lw=0.8)
         ax.set_ylabel(label)
