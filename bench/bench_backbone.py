@@ -14,9 +14,9 @@ import argparse
 import time
 from pathlib import Path
 
-from sstt_mj import simulation
+from sstt_mj import assemble as simulation
 from sstt_mj.config import RunConfig
-from sstt_mj.reference import entire_response
+from sstt_mj.structure.entire import entire_response
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "ground_motions"
 CHICHI = SHARED / "RSN1505_CHICHI_TCU068-E.AT2"

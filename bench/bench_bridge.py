@@ -29,7 +29,7 @@ from hardware_bridge.protocol import MsgType, decode, encode
 from hardware_bridge.safety import SafetyLimits
 from hardware_bridge.target import build_parts, make_engine
 from sstt_mj.config import RunConfig
-from sstt_mj.simulation import physics_samples, prepare_motion
+from sstt_mj.assemble import physics_samples, prepare_motion
 
 
 def paced(rate_hz: float, seconds: float, work) -> dict:

@@ -24,7 +24,7 @@ from pathlib import Path
 import mujoco
 
 from sstt_mj.config import RunConfig
-from sstt_mj.simulation import build_loop, building_from, physics_samples, prepare_motion
+from sstt_mj.assemble import build_loop, building_from, physics_samples, prepare_motion
 
 CHI_CHI = (Path(__file__).resolve().parents[2] / "shared" / "ground_motions"
            / "RSN1505_CHICHI_TCU068-E.AT2")

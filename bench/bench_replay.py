@@ -14,9 +14,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from sstt_mj import simulation
+from sstt_mj import assemble as simulation
 from sstt_mj.config import RunConfig
-from sstt_mj.replay import write_recording
+from sstt_mj.outputs.replay import write_recording
 
 CHICHI = Path(__file__).resolve().parents[2] / "shared" / "ground_motions" / \
     "RSN1505_CHICHI_TCU068-E.AT2"

@@ -17,7 +17,7 @@ import pandas as pd
 import time
 from pathlib import Path
 
-from sstt_mj.sweep import run_sweep
+from sstt_mj.sweep.runner import run_sweep
 
 
 def main() -> None:

@@ -17,9 +17,9 @@ import sys
 from pathlib import Path
 
 from controllers.analysis import REPORT_FREQUENCIES_HZ, loop_report
-from sstt_mj import simulation
+from sstt_mj import assemble as simulation
 from sstt_mj.config import RunConfig
-from sstt_mj.coupling import UnstableRunError
+from sstt_mj.coupling.loop import UnstableRunError
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = {"displacement": 9.59, "velocity": 10.08, "acceleration": 9.64}
@@ -165,7 +165,7 @@ def replay_block(chichi):
 
 def force_block():
     """The paper's Section 5 force test (89 N, 6 Hz) on the MuJoCo rig, with mismatches."""
-    from sstt_mj.force_test import figure, run_force_test
+    from sstt_mj.lab.force_test import figure, run_force_test
 
     cases = (("none (the identified model)", {}, {}),
              ("flexible mount, 2e6 N/m", {"mount_stiffness_n_per_m": 2e6}, {}),
@@ -220,7 +220,7 @@ def sweep_block():
 
     import pandas as pd
 
-    from sstt_mj.sweep import run_sweep
+    from sstt_mj.sweep.runner import run_sweep
 
     out = ROOT / "runs" / "readme_sweep"
     run_sweep(ROOT / "examples" / "sweep_mass_delay.toml", out, progress=False,

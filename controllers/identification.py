@@ -5,7 +5,7 @@ fixed base, driving the valve with band-limited white noise. The same procedure 
 
 1. :func:`white_noise_test` drives seeded Gaussian noise, band-passed by a Butterworth
    filter, into any ``step(command) -> force`` (today the fixed-base
-   :class:`~sstt_mj.actuator.IdentifiedActuator`; later the MuJoCo rig or a real one);
+   :class:`~sstt_mj.experimental.actuator.IdentifiedActuator`; later the MuJoCo rig or a real one);
 2. :func:`empirical_frf` estimates the frequency response ``H1 = Pxy / Pxx`` (Welch
    averaging, Hann window) and the coherence;
 3. :func:`fit_rational` fits a rational transfer function by iterated
@@ -408,7 +408,7 @@ def format_errors(result: dict) -> str:
 
 # ---- virtual plants ------------------------------------------------------------------------
 def _actuator(rate_hz: float):
-    from sstt_mj.actuator import IdentifiedActuator
+    from sstt_mj.experimental.actuator import IdentifiedActuator
 
     return IdentifiedActuator(rate_hz)
 
@@ -434,10 +434,10 @@ class MuJoCoRigPlant:
 
 def mujoco_rig_plant(config=None, rate_hz: float = CONTROL_RATE_HZ) -> MuJoCoRigPlant:
     """:class:`MuJoCoRigPlant` of a configuration file (None: the paper case)."""
-    from sstt_mj.actuator import IdentifiedActuator
+    from sstt_mj.experimental.actuator import IdentifiedActuator
     from sstt_mj.config import RunConfig
-    from sstt_mj.mujoco_rig import MuJoCoRig
-    from sstt_mj.simulation import building_from
+    from sstt_mj.experimental.mujoco_rig import MuJoCoRig
+    from sstt_mj.assemble import building_from
 
     cfg = RunConfig.load(config) if config else RunConfig()
     cfg = cfg.replace(rig={"kind": "mujoco", "table": "ideal"})

@@ -11,7 +11,7 @@ Per cycle (one structural step, 1 kHz for dt = 1 ms)::
     R_{i+1}(t_{n+1}) = computational.step(a_gc)
     log the cycle                              (blocks of ``block_cycles`` records)
 
-Which is :class:`sstt_mj.coupling.CouplingLoop` split at the network: the same arithmetic in
+Which is :class:`sstt_mj.coupling.loop.CouplingLoop` split at the network: the same arithmetic in
 the same order, so a bridged run agrees with the in-process one to the bit.
 
 Safe state: any violation, a missing sample (watchdog: none within ``sample_timeout_s``),
@@ -145,7 +145,7 @@ class HostRuntime:
     paced : bool
         Run at 1 / dt in real time (``False``: as fast as the rig answers).
     compensator : object or None
-        As in :class:`~sstt_mj.coupling.CouplingLoop`.
+        As in :class:`~sstt_mj.coupling.loop.CouplingLoop`.
     on_cycle : callable(int) or None
         Called at the start of every cycle with its number (tests inject stalls).
     """
@@ -169,7 +169,7 @@ class HostRuntime:
     # ---- the loop ---------------------------------------------------------------------------
     def run(self, ground_accel_fast) -> HostResult:
         """Run the test over a ground motion sampled at the physics rate
-        (``N * substeps + 1`` samples, as :func:`sstt_mj.simulation.physics_samples`)."""
+        (``N * substeps + 1`` samples, as :func:`sstt_mj.assemble.physics_samples`)."""
         S, dt, lim = self.substeps, self.dt, self.limits
         ag = np.asarray(ground_accel_fast, dtype=float)
         if (len(ag) - 1) % S:
@@ -316,7 +316,7 @@ def _status_problem(status: int) -> str | None:
 
 def run_config(cfg, rig: RigInterface, **kwargs) -> HostResult:
     """The configured test (motion, computational substructure) against ``rig``."""
-    from sstt_mj.simulation import physics_samples, prepare_motion
+    from sstt_mj.assemble import physics_samples, prepare_motion
 
     from .target import build_parts
 

@@ -250,7 +250,7 @@ NO_DEVICE = "no NI-DAQmx device present"
 
 class DaqmxExperimental:
     """A physical experimental substructure read and driven through NI-DAQmx, with the rig
-    interface of :mod:`sstt_mj.experimental` (so a :class:`TargetEngine` can run it).
+    interface of :mod:`sstt_mj.experimental.twin` (so a :class:`TargetEngine` can run it).
 
     Hardware-timed single-point I/O at ``rate_hz``: each :meth:`step` writes the valve and
     the table drive and waits for the next sample clock, then reads every sensor.

@@ -18,7 +18,7 @@ import math
 from dataclasses import dataclass
 
 from controllers.paper import FORCE_CAPACITY_N, STROKE_LIMIT_M
-from sstt_mj import G
+from sstt_mj.units import G
 
 
 @dataclass(frozen=True)

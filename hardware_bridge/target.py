@@ -8,7 +8,7 @@ structural step it holds the host's reference force and runs, ``substeps`` times
     refuse u if it breaks the limits (value or rate)      -> ramp down, stop
     rig.step(u, table_accel[s])
 
-which is exactly the inner loop of :class:`sstt_mj.coupling.CouplingLoop`, so a bridged run
+which is exactly the inner loop of :class:`sstt_mj.coupling.loop.CouplingLoop`, so a bridged run
 reproduces an in-process one to the bit.
 """
 
@@ -65,7 +65,7 @@ class TargetEngine:
 
     Parameters
     ----------
-    rig : experimental substructure (:mod:`sstt_mj.experimental` interface)
+    rig : experimental substructure (:mod:`sstt_mj.experimental.twin` interface)
     controller : ForceController (or any ``reset()``/``step(reference, measurement)``)
     substeps : int
         Physics samples per structural step.
@@ -173,16 +173,16 @@ def _sleep_until(t: float) -> None:
 def mujoco_available() -> tuple[bool, str]:
     """Whether the MuJoCo rig imports (``(ok, why not)``)."""
     try:
-        from sstt_mj.mujoco_rig import MuJoCoRig  # noqa: F401
+        from sstt_mj.experimental.mujoco_rig import MuJoCoRig  # noqa: F401
     except Exception as exc:  # noqa: BLE001 - any import failure means "not available"
         return False, f"{type(exc).__name__}: {exc}"
     return True, ""
 
 
 def build_parts(cfg, kind: str | None = None):
-    """``(rig, controller, computational, substeps, dt)`` as :func:`sstt_mj.simulation.
+    """``(rig, controller, computational, substeps, dt)`` as :func:`sstt_mj.assemble.
     build_loop` makes them (so a bridged run uses the very same objects)."""
-    from sstt_mj.simulation import build_loop, building_from
+    from sstt_mj.assemble import build_loop, building_from
 
     if kind is not None and kind != cfg.rig.kind:
         cfg = cfg.replace(rig={"kind": kind})

@@ -2,5 +2,4 @@
 
 __version__ = "0.1.0"
 
-G = 9.80665
-"""Standard gravity in m/s^2 (the factor between records in g and SI)."""
+from sstt_mj.units import G  # noqa: F401  (standard gravity, m/s^2)

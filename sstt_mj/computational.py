@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .newmark import Newmark
-from .structure import LinearSubstructure
+from sstt_mj.structure.newmark import Newmark
+from sstt_mj.structure.building import LinearSubstructure
 
 
 class ComputationalSubstructure:

@@ -19,7 +19,7 @@ import tomli_w
 
 from controllers.paper import CMS_MASS_KG, FORCE_CAPACITY_N, READINGS, STROKE_LIMIT_M
 
-from .structure import DAMPING_MODELS
+from sstt_mj.structure.building import DAMPING_MODELS
 
 
 class ConfigError(ValueError):

@@ -16,7 +16,7 @@ from hardware_bridge.rigs import UdpRig
 from hardware_bridge.safety import SafetyLimits, outgoing_violations
 from hardware_bridge.target import build_parts, mujoco_available
 from sstt_mj.config import RunConfig
-from sstt_mj.simulation import run
+from sstt_mj.assemble import run
 
 WIDE = SafetyLimits(stroke_m=1.0)
 """The embedded motion needs ~264 mm of stroke in 3 s (README); end stops are off for these

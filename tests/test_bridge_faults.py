@@ -23,7 +23,7 @@ from hardware_bridge.protocol import MsgType, Status, encode
 from hardware_bridge.rigs import UdpRig
 from hardware_bridge.safety import SafetyLimits, outgoing_violations
 from sstt_mj.config import RunConfig
-from sstt_mj.simulation import run
+from sstt_mj.assemble import run
 
 DT = 1e-3
 WIDE = SafetyLimits(stroke_m=1.0)  # the twin has no end stops (see test_bridge_e2e.py)
@@ -150,7 +150,7 @@ def test_a_stalled_host_trips_the_target_watchdog(tmp_path):
     try:
         from hardware_bridge.host import HostRuntime
         from hardware_bridge.target import build_parts
-        from sstt_mj.simulation import physics_samples, prepare_motion
+        from sstt_mj.assemble import physics_samples, prepare_motion
 
         cfg = _cfg(3.0)
         _, _, comp, S, dt = build_parts(cfg, "twin")

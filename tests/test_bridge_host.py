@@ -2,7 +2,7 @@
 
 Exact checks only (the runs are unpaced unless timing is the point): the host loop is
 ``CouplingLoop`` split at the rig interface, so against the same rig it must reproduce
-``sstt_mj.simulation.run`` to the bit; every limit must end the test in the safe state
+``sstt_mj.assemble.run`` to the bit; every limit must end the test in the safe state
 without one out-of-limit message leaving the host (checked on every message of every test).
 """
 
@@ -22,7 +22,7 @@ from hardware_bridge.rigs import InProcessRig
 from hardware_bridge.safety import SafetyLimits, outgoing_violations
 from hardware_bridge.target import make_engine
 from sstt_mj.config import RunConfig
-from sstt_mj.simulation import run
+from sstt_mj.assemble import run
 
 DT = 1e-3
 CFG = RunConfig().replace(motion={"duration_s": 3.0})
@@ -102,7 +102,7 @@ def test_emergency_stop(how):
     rig, sent, commands = _rig(WIDE)
     from hardware_bridge.host import HostRuntime
     from hardware_bridge.target import build_parts
-    from sstt_mj.simulation import physics_samples, prepare_motion
+    from sstt_mj.assemble import physics_samples, prepare_motion
 
     _, _, comp, S, dt = build_parts(CFG, "twin")
     host = HostRuntime(rig, comp, S, dt, limits=WIDE, paced=False)

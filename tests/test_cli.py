@@ -51,7 +51,7 @@ def test_options_reach_the_configuration(tmp_path):
     assert "floors = 4" in text and "split_floor = 1" in text and 'model = "ideal"' in text
     s = json.loads((out / "summary.json").read_text())
     # the whole record is scaled to 0.3 g, then its first 2 s are run
-    from sstt_mj.default_motion import default_motion
+    from sstt_mj.motion.synthetic import default_motion
     assert s["motion"]["scale_factor"] == pytest.approx(0.3 / default_motion().pga_g, rel=1e-12)
 
 

@@ -5,10 +5,10 @@ import pytest
 
 from controllers import compensators as C
 from controllers.paper import closed_loop_tf, controller_tf, plant_tf
-from sstt_mj import simulation
+from sstt_mj import assemble as simulation
 from sstt_mj.config import RunConfig
 from sstt_mj.metrics import summarize
-from sstt_mj.reference import entire_response
+from sstt_mj.structure.entire import entire_response
 
 DT = 1e-3
 T = closed_loop_tf(plant_tf(), controller_tf("corrected"))

@@ -7,8 +7,8 @@ import scipy.integrate
 
 from controllers.paper import closed_loop_tf, controller_tf, plant_tf
 from controllers.runtime import ForceController, StateSpaceFilter
-from sstt_mj import simulation
-from sstt_mj.actuator import IdentifiedActuator
+from sstt_mj import assemble as simulation
+from sstt_mj.experimental.actuator import IdentifiedActuator
 from sstt_mj.config import RunConfig
 
 SHORT = {"duration_s": 8.0}
@@ -112,7 +112,7 @@ def test_a_diverging_run_stops_early_with_a_clear_status():
     """A controller with ten times the paper's gain destabilises the force loop (gain
     margin 12.5 dB, i.e. x4.2): the run must stop with UnstableRunError, long before the end,
     instead of filling the histories with overflow."""
-    from sstt_mj.coupling import UnstableRunError
+    from sstt_mj.coupling.loop import UnstableRunError
     cfg = RunConfig().replace(motion={"duration_s": 20.0}, interface={
         "controller_den": [0.1, 34.4, 5.3394e3, 7.956e4, 0.0]})
     with pytest.raises(UnstableRunError) as exc:

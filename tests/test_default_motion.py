@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from sstt_mj import G
-from sstt_mj import default_motion as dm
-from sstt_mj.default_motion import DEFAULT_MOTION_NAME, default_motion
-from sstt_mj.ground_motion import GroundMotion
+from sstt_mj.units import G
+from sstt_mj.motion import synthetic as dm
+from sstt_mj.motion.synthetic import DEFAULT_MOTION_NAME, default_motion
+from sstt_mj.motion.records import GroundMotion
 
 
 def test_deterministic_and_cached():
@@ -79,7 +79,7 @@ def test_needs_no_outside_file(monkeypatch, tmp_path):
     monkeypatch.undo()
 
     # And in a fresh interpreter, away from the project and with no shared folder.
-    code = ("from sstt_mj.default_motion import default_motion as d; m = d(); "
+    code = ("from sstt_mj.motion.synthetic import default_motion as d; m = d(); "
             "print(m.npts, repr(m.pga_g), repr(float(m.accel.sum())))")
     env = {"SSTT_SHARED": str(tmp_path / "none"), "PATH": "/usr/bin:/bin"}
     out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env,

@@ -2,9 +2,9 @@
 
 import numpy as np
 
-from sstt_mj import simulation
+from sstt_mj import assemble as simulation
 from sstt_mj.config import RunConfig
-from sstt_mj.env import act, make_environment
+from sstt_mj.lab.environment import act, make_environment
 
 
 def test_env_with_the_papers_controller_reproduces_the_coupling_loop():

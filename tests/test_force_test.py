@@ -1,4 +1,4 @@
-"""The paper's force-tracking test (Section 5, Fig. 7) on the MuJoCo rig (sstt_mj.force_test).
+"""The paper's force-tracking test (Section 5, Fig. 7) on the MuJoCo rig (sstt_mj.lab.force_test).
 
 Every test steps MuJoCo with autoreset off (rig.xml) and fails on any MuJoCo warning.
 """
@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from sstt_mj.config import RunConfig
-from sstt_mj.force_test import add_force_test_parser, cmd_force_test, run_force_test
-from sstt_mj.mujoco_rig import mount_effective_mass
+from sstt_mj.lab.force_test import add_force_test_parser, cmd_force_test, run_force_test
+from sstt_mj.experimental.mujoco_rig import mount_effective_mass
 
 F, FREQ = 89.0, 6.0
 

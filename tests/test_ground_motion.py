@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sstt_mj import G
-from sstt_mj.ground_motion import (
+from sstt_mj.units import G
+from sstt_mj.motion.records import (
     GroundMotion,
     GroundMotionError,
     load_motion,

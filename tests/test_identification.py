@@ -9,7 +9,7 @@ import pytest
 
 from controllers import identification as ident
 from controllers.paper import CONTROL_RATE_HZ, plant_tf
-from sstt_mj.actuator import IdentifiedActuator
+from sstt_mj.experimental.actuator import IdentifiedActuator
 
 RATE = CONTROL_RATE_HZ
 

@@ -13,13 +13,13 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 import scipy.linalg  # noqa: E402
 
-from sstt_mj.actuator import IdealActuator  # noqa: E402
+from sstt_mj.experimental.actuator import IdealActuator  # noqa: E402
 from sstt_mj.config import RunConfig  # noqa: E402
-from sstt_mj.default_motion import default_motion  # noqa: E402
+from sstt_mj.motion.synthetic import default_motion  # noqa: E402
 from sstt_mj.metrics import rms_error_percent  # noqa: E402
-from sstt_mj.mujoco_rig import MuJoCoRig, build_model, build_spec  # noqa: E402
-from sstt_mj.reference import entire_response  # noqa: E402
-from sstt_mj.simulation import (build_loop, building_from, physics_samples,  # noqa: E402
+from sstt_mj.experimental.mujoco_rig import MuJoCoRig, build_model, build_spec  # noqa: E402
+from sstt_mj.structure.entire import entire_response  # noqa: E402
+from sstt_mj.assemble import (build_loop, building_from, physics_samples,  # noqa: E402
                                 prepare_motion)
 
 PAPER = RunConfig()
@@ -378,7 +378,7 @@ def test_sensor_noise_seeded_and_sized():
 def test_render_run_writes_frames(tmp_path):
     """A 1 s run folder renders offscreen (EGL) to a video or PNG frames, with the
     magnification written beside it."""
-    render = pytest.importorskip("sstt_mj.render")
+    render = pytest.importorskip("sstt_mj.outputs.render")
     PAPER.save(tmp_path / "config.toml")
     t = np.arange(1001) * 1e-3
     u = 0.01 * np.sin(2 * np.pi * 2.5 * t)[:, None] * np.arange(1, 7)
@@ -404,7 +404,7 @@ def test_render_run_writes_frames(tmp_path):
 def test_flexible_mount_model():
     """mount_stiffness > 0: the cylinder (5 kg, out of floor i's 35 kg) slides on ``mount``
     with the configured spring and a dashpot 2 zeta sqrt(k m_eff); the mass rides on it."""
-    from sstt_mj.mujoco_rig import CYLINDER_MASS_KG, mount_effective_mass
+    from sstt_mj.experimental.mujoco_rig import CYLINDER_MASS_KG, mount_effective_mass
 
     k = 2.0e6
     cfg = PAPER.replace(rig={"kind": "mujoco", "mount_stiffness_n_per_m": k})

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from sstt_mj.newmark import (AVERAGE_ACCELERATION, LINEAR_ACCELERATION, Newmark,
+from sstt_mj.structure.newmark import (AVERAGE_ACCELERATION, LINEAR_ACCELERATION, Newmark,
                              numerical_frequency_ratio, stability_limit)
 
 W = 2 * np.pi * 2.5  # the paper building's first mode [rad/s]

@@ -40,7 +40,7 @@ def fresh_env(tmp_path_factory):
 
 def test_wheel_ships_packages_and_mjcf(fresh_env):
     env, tmp = fresh_env
-    code = ("import sstt_mj, controllers, hardware_bridge; from sstt_mj.assets import mjcf_dir; "
+    code = ("import sstt_mj, controllers, hardware_bridge; from sstt_mj.experimental.assets import mjcf_dir; "
             "p = mjcf_dir(); print(sstt_mj.__file__); print(p); print(sorted(x.name for x in p.iterdir()))")
     r = subprocess.run([str(env / "bin" / "python"), "-c", code], capture_output=True, text=True,
                        cwd=tmp, env={**os.environ, "PYTHONPATH": ""})

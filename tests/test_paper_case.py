@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from sstt_mj import simulation
+from sstt_mj import assemble as simulation
 from sstt_mj.config import RunConfig
 
 pytestmark = pytest.mark.slow

@@ -3,10 +3,10 @@
 import numpy as np
 import scipy.signal
 
-from sstt_mj.default_motion import default_motion
+from sstt_mj.motion.synthetic import default_motion
 from sstt_mj.metrics import rms_error_percent
-from sstt_mj.reference import entire_response
-from sstt_mj.structure import ShearBuilding
+from sstt_mj.structure.entire import entire_response
+from sstt_mj.structure.building import ShearBuilding
 
 
 def exact_by_lsim(building, ag, dt):

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from sstt_mj import simulation
+from sstt_mj import assemble as simulation
 from sstt_mj.config import RunConfig
-from sstt_mj.output import load_histories, write_run
-from sstt_mj.replay import DEFAULT_MAGNIFICATION, SERIES_COUNT
+from sstt_mj.outputs.run_folder import load_histories, write_run
+from sstt_mj.outputs.replay import DEFAULT_MAGNIFICATION, SERIES_COUNT
 
 rc = pytest.importorskip("rerun.chunk")
 

@@ -1,4 +1,4 @@
-"""Closed-loop FRF of the force loop measured on the MuJoCo rig (sstt_mj.rig_frf)."""
+"""Closed-loop FRF of the force loop measured on the MuJoCo rig (sstt_mj.lab.frf)."""
 
 import argparse
 import json
@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from sstt_mj.rig_frf import REPORT_FREQUENCIES_HZ, add_rig_frf_parser, cmd_rig_frf, measure
+from sstt_mj.lab.frf import REPORT_FREQUENCIES_HZ, add_rig_frf_parser, cmd_rig_frf, measure
 
 
 @pytest.fixture(scope="module")

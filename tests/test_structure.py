@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from sstt_mj.structure import ShearBuilding
+from sstt_mj.structure.building import ShearBuilding
 
 
 def closed_form_frequencies(n, k, m):

@@ -10,7 +10,7 @@ One structural step ``n -> n+1`` (``dt``, 1 ms in the paper)::
     a_gc = absolute acceleration of floor i (from the rig, t_{n+1})
     R_{i+1}(t_{n+1}) = computational.step(a_gc)
 
-The rig can be anything with the interface of :mod:`sstt_mj.experimental`: the numerical
+The rig can be anything with the interface of :mod:`sstt_mj.experimental.twin`: the numerical
 twin, the MuJoCo rig, a real rig behind the hardware bridge. With ``delay_steps = 0`` and
 an ideal interface on the numerical twin the loop solves both substructures together each
 step (a scalar equation, since everything is linear) and reproduces the entire structure
@@ -85,7 +85,7 @@ class CouplingLoop:
 
     Parameters
     ----------
-    rig : experimental substructure (see :mod:`sstt_mj.experimental`)
+    rig : experimental substructure (see :mod:`sstt_mj.experimental.twin`)
     controller : object with ``reset()`` and ``step(reference, measurement) -> command``
     computational : :class:`sstt_mj.computational.ComputationalSubstructure`
     substeps : int

@@ -2,7 +2,7 @@
 
 :func:`build_model` loads ``assets/mjcf/rig.xml`` (the paper case) and edits it with the
 MjSpec API to match a :class:`~sstt_mj.config.RunConfig`; :class:`MuJoCoRig` runs it behind
-the rig interface of :mod:`sstt_mj.experimental` (the same as :class:`NumericalTwin`).
+the rig interface of :mod:`sstt_mj.experimental.twin` (the same as :class:`NumericalTwin`).
 
 Integration (see ``assets/mjcf/README.md``, "Integrator")
     Semi-implicit Euler (``integrator="Euler"`` with ``eulerdamp`` disabled) at
@@ -40,7 +40,7 @@ Servo table
     (control-structure interaction); the table acceleration then differs from the ground
     motion and the experimental acceleration compatibility error becomes visible.
 
-Sign of the interface force (METHOD.md, :mod:`sstt_mj.actuator`)
+Sign of the interface force (METHOD.md, :mod:`sstt_mj.experimental.actuator`)
     ``actuator.force`` is ``f_m``, the force on the separation floor; the motor
     ``actuator_force`` on joint ``piston`` gets ``F = -f_m``, which pushes the mass with
     ``+F`` and the floor with ``-F = f_m``. The load cell reports ``-F`` (= ``f_m``).
@@ -66,8 +66,8 @@ import re
 import mujoco
 import numpy as np
 
-from .assets import mjcf_dir
-from .structure import ShearBuilding
+from sstt_mj.experimental.assets import mjcf_dir
+from sstt_mj.structure.building import ShearBuilding
 
 RIG_XML = "rig.xml"
 STOP_IMPEDANCE = 1.0e-3

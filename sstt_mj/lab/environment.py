@@ -6,7 +6,7 @@ reference force and the measured force [N], the piston stroke [m] and the absolu
 accelerations of the experimental floors [m/s^2]. The reward is the negative squared
 tracking error in kN^2. A controller with ``step(reference, measurement) -> command``
 drives it through :func:`act`, and the same controller object runs unchanged in
-:class:`~sstt_mj.coupling.CouplingLoop`.
+:class:`~sstt_mj.coupling.loop.CouplingLoop`.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import numpy as np
 from dm_control.rl import control
 from dm_env import specs
 
-from .stepper import SteppedLoop
+from sstt_mj.coupling.stepped import SteppedLoop
 
 COMMAND_BOUND_V = 1.0e4
 """Action bound when the configuration sets no valve command limit [V]."""
@@ -100,7 +100,7 @@ class ForceTrackingTask(control.Task):
 
 def make_environment(cfg) -> control.Environment:
     """The environment of a run configuration (its motion, rig, interface, compensator)."""
-    from .simulation import build_loop, building_from, physics_samples, prepare_motion
+    from sstt_mj.assemble import build_loop, building_from, physics_samples, prepare_motion
 
     it = cfg.integration
     motion, _ = prepare_motion(cfg)

@@ -98,8 +98,8 @@ def write_recording(cfg, h: dict, summary: dict, path, magnification: float =
     import rerun as rr
     import rerun.blueprint as rrb
 
-    from .mujoco_rig import build_model
-    from .simulation import building_from
+    from sstt_mj.experimental.mujoco_rig import build_model
+    from sstt_mj.assemble import building_from
 
     path = Path(path)
     building = building_from(cfg)
@@ -253,8 +253,8 @@ def _info(cfg, summary, magnification, scene_dt):
 
 def write_run_recording(folder, magnification: float = DEFAULT_MAGNIFICATION) -> Path:
     """(Re)write ``recording.rrd`` of an existing run folder from its saved files."""
-    from .config import RunConfig
-    from .output import load_histories
+    from sstt_mj.config import RunConfig
+    from sstt_mj.outputs.run_folder import load_histories
 
     folder = Path(folder)
     cfg = RunConfig.load(folder / "config.toml")

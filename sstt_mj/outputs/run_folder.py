@@ -12,7 +12,7 @@ A run folder holds
 ``*.png``
     Interface force, top-floor responses (like the paper's Fig. 6), stroke, ground motion.
 ``recording.rrd``
-    The rerun replay (see :mod:`sstt_mj.replay`), unless switched off.
+    The rerun replay (see :mod:`sstt_mj.outputs.replay`), unless switched off.
 ``report.md``
     The configuration in words, warnings, the summary and the figures.
 """
@@ -25,13 +25,13 @@ from pathlib import Path
 
 import numpy as np
 
-from . import plots
+from sstt_mj.outputs import plots
 
 
 def write_run(result, folder, recording: bool = True) -> Path:
     """Write everything of a run into ``folder``; ``recording=False`` skips the .rrd."""
-    from .replay import write_recording
-    from .report import write_report
+    from sstt_mj.outputs.replay import write_recording
+    from sstt_mj.outputs.report import write_report
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

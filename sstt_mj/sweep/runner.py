@@ -15,7 +15,7 @@ A spec names a base configuration and the points to run::
     y = "interface.added_delay_s"
 
 Every point is validated (it builds a :class:`~sstt_mj.config.RunConfig`) before any run
-starts. Each point is an ordinary :func:`sstt_mj.simulation.run`, on a local process pool
+starts. Each point is an ordinary :func:`sstt_mj.assemble.run`, on a local process pool
 or on Dask. A finished run is written at once as ``DIR/parts/<point_id>.parquet``;
 ``DIR/results.parquet`` is rebuilt from the finished rows every few seconds and at the
 end, so a killed sweep loses only the runs in flight, and running it again into the same
@@ -40,7 +40,7 @@ from typing import Any, Iterator
 import pandas as pd
 import tomli_w
 
-from .config import ConfigError, RunConfig, read_toml
+from sstt_mj.config import ConfigError, RunConfig, read_toml
 
 SPEC_KEYS = ("base_config", "base", "grid", "points", "map")
 STATUSES = ("ok", "unstable", "error")
@@ -305,8 +305,8 @@ def run_point(config: dict) -> dict:
         ``status`` ("ok", "unstable", "error"), ``error``, ``unstable_time_s``,
         ``wall_time_s`` and the flattened summary metrics (see :data:`METRICS`).
     """
-    from . import simulation
-    from .coupling import UnstableRunError
+    from sstt_mj import assemble as simulation
+    from sstt_mj.coupling.loop import UnstableRunError
 
     t0 = time.perf_counter()
     row = {"status": "ok", "error": "", "unstable_time_s": math.nan}
@@ -538,7 +538,7 @@ def run_sweep(spec_path, out=None, workers: int | None = None, backend: str = "l
     maps = []
     axes = map_fields or map_axes(spec)
     if axes and results.exists():
-        from .sweep_maps import make_maps
+        from sstt_mj.sweep.maps import make_maps
 
         maps = make_maps(results, out, *axes, metric=spec.map.get("metric"))
     elif not axes:
@@ -595,7 +595,7 @@ def cmd_sweep(args) -> int:
 
 
 def main(argv=None) -> int:
-    """``python -m sstt_mj.sweep SPEC ...``, the same as ``sstt sweep SPEC ...``."""
+    """``python -m sstt_mj.sweep.runner SPEC ...``, the same as ``sstt sweep SPEC ...``."""
     parser = argparse.ArgumentParser(prog="sstt")
     add_parser(parser.add_subparsers(dest="command", required=True))
     return cmd_sweep(parser.parse_args(["sweep", *(sys.argv[1:] if argv is None else argv)]))

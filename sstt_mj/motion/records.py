@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 from scipy import integrate, signal
 
-from sstt_mj import G
+from sstt_mj.units import G
 
 __all__ = [
     "GroundMotion",

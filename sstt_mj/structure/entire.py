@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .newmark import Newmark
-from .structure import ShearBuilding
+from sstt_mj.structure.newmark import Newmark
+from sstt_mj.structure.building import ShearBuilding
 
 
 @dataclass

@@ -10,16 +10,16 @@ import numpy as np
 from controllers.paper import controller_tf
 from controllers.runtime import ForceController, PassThrough, StateSpaceFilter
 
-from .actuator import IdealActuator, IdentifiedActuator
-from .computational import ComputationalSubstructure
-from .config import ConfigError, RunConfig
-from .coupling import CouplingLoop, Histories, UnstableRunError
-from .default_motion import default_motion
-from .experimental import NumericalTwin
-from .ground_motion import GroundMotion, load_motion
-from .metrics import summarize
-from .reference import EntireResponse, entire_response
-from .structure import ShearBuilding
+from sstt_mj.experimental.actuator import IdealActuator, IdentifiedActuator
+from sstt_mj.computational import ComputationalSubstructure
+from sstt_mj.config import ConfigError, RunConfig
+from sstt_mj.coupling.loop import CouplingLoop, Histories, UnstableRunError
+from sstt_mj.motion.synthetic import default_motion
+from sstt_mj.experimental.twin import NumericalTwin
+from sstt_mj.motion.records import GroundMotion, load_motion
+from sstt_mj.metrics import summarize
+from sstt_mj.structure.entire import EntireResponse, entire_response
+from sstt_mj.structure.building import ShearBuilding
 
 
 @dataclass
@@ -82,7 +82,7 @@ def build_loop(cfg: RunConfig, building: ShearBuilding) -> CouplingLoop:
         controller = ForceController(filt, itf.command_limit_v or None,
                                      name=f"paper Eqn 3.2 ({itf.controller_reading})")
     if cfg.rig.kind == "mujoco":
-        from .mujoco_rig import MuJoCoRig
+        from sstt_mj.experimental.mujoco_rig import MuJoCoRig
 
         rig = MuJoCoRig(cfg, building, actuator)
     else:
@@ -104,7 +104,7 @@ def build_loop(cfg: RunConfig, building: ShearBuilding) -> CouplingLoop:
 def run(cfg: RunConfig, progress=None, keep_unstable: bool = False) -> RunResult:
     """Run the entire-structure reference and the substructured test; summarise them.
 
-    A diverging run raises :class:`~sstt_mj.coupling.UnstableRunError`; with
+    A diverging run raises :class:`~sstt_mj.coupling.loop.UnstableRunError`; with
     ``keep_unstable`` it returns instead what was recorded up to the detection, with
     ``summary["status"] = "unstable"`` and the reason, so nothing of the run is lost.
     """

@@ -2,7 +2,7 @@
 
 :meth:`CouplingLoop.run` owns the controller; here the caller provides each valve command
 (a controller prototyped elsewhere, a learning agent, or the dm_env environment of
-:mod:`sstt_mj.env`). Everything else is the loop's own machinery (``begin``,
+:mod:`sstt_mj.lab.environment`). Everything else is the loop's own machinery (``begin``,
 ``reference``, ``finish_step``), so a command sequence that equals the loop's controller
 output reproduces :meth:`CouplingLoop.run` exactly.
 """
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .coupling import CouplingLoop, Histories
+from sstt_mj.coupling.loop import CouplingLoop, Histories
 
 
 class SteppedLoop:

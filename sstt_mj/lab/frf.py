@@ -29,7 +29,7 @@ import scipy.signal
 
 from controllers.design import loops
 
-from .config import RunConfig
+from sstt_mj.config import RunConfig
 
 REPORT_FREQUENCIES_HZ = (0.5, 1.0, 2.5, 5.0, 10.0, 20.0, 30.0)
 
@@ -61,7 +61,7 @@ def measure(cfg: RunConfig | None = None, duration_s: float = 60.0, rms_n: float
         ``f``), ``errors`` {f: gain_db, phase_deg against Td and T}, ``peak_stroke_m``,
         ``mujoco_warnings``, ``t``, ``reference``, ``force``.
     """
-    from .simulation import build_loop, building_from
+    from sstt_mj.assemble import build_loop, building_from
 
     cfg = cfg or RunConfig().replace(rig={"end_stops": False})
     cfg = cfg.replace(rig={"kind": "mujoco", "table": "ideal"}, interface={"model": "cms"})

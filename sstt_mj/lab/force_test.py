@@ -4,7 +4,7 @@ A sine reference (89 N at 6 Hz in the paper) drives the force loop ``reference -
 controller (Eqn 3.2) -> actuator (Eqn 3.1) -> load cell`` at 4 kHz with the shake table held
 at rest (ideal table, zero acceleration) and the experimental floors as configured. The
 controller is the one the coupling loop runs (``simulation.build_loop(cfg, ...).controller``),
-the rig is :class:`~sstt_mj.mujoco_rig.MuJoCoRig` with the configured plant mismatches
+the rig is :class:`~sstt_mj.experimental.mujoco_rig.MuJoCoRig` with the configured plant mismatches
 (mount flexibility, seal friction, load-cell noise, extra command delay).
 
 Measured
@@ -37,7 +37,7 @@ from controllers.design import loops
 from controllers.paper import controller_tf, plant_tf
 from controllers.runtime import discretize
 
-from .config import RunConfig
+from sstt_mj.config import RunConfig
 
 
 # ---- analysis ---------------------------------------------------------------------------------
@@ -110,7 +110,7 @@ def run_force_test(cfg: RunConfig | None = None, amplitude_n: float = 89.0,
         ``force`` (load cell), ``floor_force`` [N], ``command`` [V], ``stroke``,
         ``mass_disp`` (mass relative to the table) [m], ``analytical_force`` [N].
     """
-    from .simulation import build_loop, building_from
+    from sstt_mj.assemble import build_loop, building_from
 
     cfg = (cfg or RunConfig()).replace(rig={"kind": "mujoco", "table": "ideal"},
                                        interface={"model": "cms"})

@@ -82,7 +82,7 @@ def describe_config(cfg) -> str:
 
 
 def write_report(cfg, summary: dict, folder) -> Path:
-    from .output import summary_table
+    from sstt_mj.outputs.run_folder import summary_table
 
     folder = Path(folder)
     lines = ["# sstt_mj run report", "", describe_config(cfg), ""]

@@ -11,9 +11,9 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering; before mujoco is imported
 
-from .config import ConfigError, RunConfig
-from .coupling import UnstableRunError
-from .ground_motion import GroundMotionError
+from sstt_mj.config import ConfigError, RunConfig
+from sstt_mj.coupling.loop import UnstableRunError
+from sstt_mj.motion.records import GroundMotionError
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -61,7 +61,7 @@ def _parser() -> argparse.ArgumentParser:
     from controllers.design import add_design_parser
     from controllers.identification import add_identify_parser
 
-    from .sweep import add_parser as add_sweep_parser
+    from sstt_mj.sweep.runner import add_parser as add_sweep_parser
 
     from hardware_bridge.cli import add_host_parser, add_parser as add_emulator_parser
 
@@ -70,8 +70,8 @@ def _parser() -> argparse.ArgumentParser:
     add_identify_parser(sub)
     add_emulator_parser(sub)
     add_host_parser(sub)
-    from .force_test import add_force_test_parser
-    from .rig_frf import add_rig_frf_parser
+    from sstt_mj.lab.force_test import add_force_test_parser
+    from sstt_mj.lab.frf import add_rig_frf_parser
 
     add_force_test_parser(sub)
     add_rig_frf_parser(sub)
@@ -126,8 +126,8 @@ def _default_out(cfg: RunConfig) -> Path:
 def cmd_run(a) -> int:
     from tqdm import tqdm
 
-    from . import simulation
-    from .output import summary_table, write_run
+    from sstt_mj import assemble as simulation
+    from sstt_mj.outputs.run_folder import summary_table, write_run
 
     cfg = _config_from_args(a)
     out = a.out or _default_out(cfg)
@@ -161,12 +161,12 @@ def cmd_run(a) -> int:
 def cmd_replay(a) -> int:
     import os
 
-    from .replay import describe
+    from sstt_mj.outputs.replay import describe
 
     path = a.folder / "recording.rrd" if a.folder.is_dir() else a.folder
     if not path.exists():
         raise ConfigError(f"{path}: no recording (run without --no-recording, or "
-                          "rebuild it with sstt_mj.replay.write_run_recording)")
+                          "rebuild it with sstt_mj.outputs.replay.write_run_recording)")
     if a.print_only:
         print(describe(path))
         return 0
@@ -192,7 +192,7 @@ def cmd_replay(a) -> int:
 
 
 def cmd_render(a) -> int:
-    from .render import render_run
+    from sstt_mj.outputs.render import render_run
 
     try:
         width, height = (int(v) for v in a.size.lower().split("x"))
@@ -212,7 +212,7 @@ def main(argv=None) -> int:
         from controllers.design import cmd_design
         from controllers.identification import cmd_identify
 
-        from .sweep import cmd_sweep
+        from sstt_mj.sweep.runner import cmd_sweep
 
         commands = {"run": cmd_run, "replay": cmd_replay, "render": cmd_render,
                     "sweep": cmd_sweep, "design": cmd_design, "identify": cmd_identify}

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import matplotlib
 
-from . import G
+from sstt_mj.units import G
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402

@@ -41,7 +41,7 @@ import functools
 
 import numpy as np
 
-from sstt_mj.ground_motion import GroundMotion
+from sstt_mj.motion.records import GroundMotion
 
 __all__ = ["DEFAULT_MOTION_NAME", "default_motion"]
 

@@ -2,7 +2,7 @@
 
 What is drawn
     The experimental floors ``1..i`` and the controlled mass of the run's configuration
-    (the model of :func:`sstt_mj.mujoco_rig.build_spec` in ``assets/mjcf/scene.xml``'s lab:
+    (the model of :func:`sstt_mj.experimental.mujoco_rig.build_spec` in ``assets/mjcf/scene.xml``'s lab:
     floor plane, light, camera ``side``). The computational floors ``i+1..n`` are not in
     the MuJoCo model and are not drawn.
 Scales
@@ -32,10 +32,10 @@ from pathlib import Path  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .assets import mjcf_dir  # noqa: E402
-from .config import RunConfig  # noqa: E402
-from .mujoco_rig import build_spec  # noqa: E402
-from .structure import ShearBuilding  # noqa: E402
+from sstt_mj.experimental.assets import mjcf_dir  # noqa: E402
+from sstt_mj.config import RunConfig  # noqa: E402
+from sstt_mj.experimental.mujoco_rig import build_spec  # noqa: E402
+from sstt_mj.structure.building import ShearBuilding  # noqa: E402
 
 _PREFIX = "rig/"
 

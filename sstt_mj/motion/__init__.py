@@ -1,0 +1,1 @@
+"""Ground motions: record readers, the processing a shake table needs, and the embedded synthetic default."""

@@ -1,0 +1,1 @@
+"""The building: shear-building matrices, Newmark integration and the entire-structure reference."""

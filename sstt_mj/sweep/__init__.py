@@ -1,0 +1,1 @@
+"""Parameter studies: the sweep specification and runner, and the stability/feasibility maps."""
