@@ -21,6 +21,8 @@ import time
 from collections import Counter
 from dataclasses import dataclass
 
+from sstt_mj import paper_case as paper
+
 from .protocol import Cmd, MsgType, Receiver, Status, encode
 from .target import Sample, TargetEngine
 
@@ -360,8 +362,9 @@ class NidaqmxRig(InProcessRig):
     limits : SafetyLimits or None
     """
 
-    def __init__(self, controller, channels, scales, rate_hz=4000.0, substeps=4,
-                 stroke_limit_m=0.078, limits=None, on_send=None):
+    def __init__(self, controller, channels, scales, rate_hz=paper.CONTROL_RATE_HZ,
+                 substeps=paper.SUBSTEPS, stroke_limit_m=paper.STROKE_LIMIT_M, limits=None,
+                 on_send=None):
         rig = DaqmxExperimental(channels, scales, rate_hz)
         super().__init__(TargetEngine(rig, controller, substeps, stroke_limit_m, limits),
                          on_send)

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from controllers.paper import FORCE_CAPACITY_N, STROKE_LIMIT_M
+from sstt_mj.paper_case import FORCE_CAPACITY_N, STROKE_LIMIT_M
 from sstt_mj.units import G
 
 

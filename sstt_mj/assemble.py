@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from controllers.paper import controller_tf
+from sstt_mj.paper_case import controller_tf
 from controllers.runtime import ForceController, PassThrough, StateSpaceFilter
 
 from sstt_mj.experimental.actuator import IdealActuator, IdentifiedActuator

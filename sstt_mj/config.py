@@ -17,7 +17,8 @@ from typing import Any
 
 import tomli_w
 
-from controllers.paper import CMS_MASS_KG, FORCE_CAPACITY_N, READINGS, STROKE_LIMIT_M
+from sstt_mj import paper_case as paper
+from sstt_mj.paper_case import CMS_MASS_KG, FORCE_CAPACITY_N, READINGS, STROKE_LIMIT_M
 
 from sstt_mj.structure.building import DAMPING_MODELS
 
@@ -46,12 +47,12 @@ def _check(cond: bool, where: str, msg: str) -> None:
 
 @dataclass(frozen=True)
 class StructureConfig:
-    floors: int = 6
-    floor_mass_kg: float = 35.0
-    first_frequency_hz: float = 2.5
-    damping_ratio: float = 0.05
+    floors: int = paper.FLOORS
+    floor_mass_kg: float = paper.FLOOR_MASS_KG
+    first_frequency_hz: float = paper.FIRST_FREQUENCY_HZ
+    damping_ratio: float = paper.DAMPING_RATIO
     damping_model: str = "story"
-    split_floor: int = 2
+    split_floor: int = paper.SPLIT_FLOOR
 
     def validate(self) -> None:
         w = "structure"
@@ -71,7 +72,7 @@ class MotionConfig:
     """Path of an AT2, two-column or CSV record; empty for the embedded default."""
     units: str = ""
     """Units of a two-column/CSV file ("g", "m/s2", "cm/s2", "mm/s2"); empty: g or header."""
-    target_pga_g: float = 0.5
+    target_pga_g: float = paper.TARGET_PGA_G
     """Scale the record to this PGA [g]; 0 keeps the record as it is."""
     baseline_order: int = -1
     """Polynomial baseline correction order 0..3; -1 for none."""
@@ -90,10 +91,10 @@ class MotionConfig:
 
 @dataclass(frozen=True)
 class IntegrationConfig:
-    dt_s: float = 0.001
-    gamma: float = 0.5
-    beta: float = 1.0 / 6.0
-    substeps: int = 4
+    dt_s: float = paper.DT_S
+    gamma: float = paper.NEWMARK_GAMMA
+    beta: float = paper.NEWMARK_BETA
+    substeps: int = paper.SUBSTEPS
     """Physics/controller samples per structural step (4 gives 4 kHz at dt = 1 ms)."""
     divergence_limit_m: float = 10.0
     """A floor displacement beyond this stops the run as unstable."""

@@ -12,7 +12,7 @@
   - ``J2``: normalised RMS tracking error ``sqrt(sum (f - r)^2 / sum r^2)`` [%];
   - ``J3``: peak tracking error ``max|f - r| / max|r|`` [%].
 
-* The three compatibility conditions of METHOD.md, each as an Eqn 4.1-style error [%]
+* The three compatibility conditions of docs/method.md, each as an Eqn 4.1-style error [%]
   (RMS of the difference over the peak of the target):
 
   1. experimental acceleration: table acceleration vs ground acceleration;

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from controllers import compensators as C
-from controllers.paper import closed_loop_tf, controller_tf, plant_tf
+from controllers.models import closed_loop_tf
+from sstt_mj.paper_case import controller_tf, plant_tf
 from sstt_mj import assemble as simulation
 from sstt_mj.config import RunConfig
 from sstt_mj.metrics import summarize

@@ -4,7 +4,7 @@ import control as ct
 import numpy as np
 import pytest
 
-from controllers.paper import controller_tf, plant_tf
+from sstt_mj.paper_case import controller_tf, plant_tf
 from controllers.runtime import ForceController, StateSpaceFilter, balanced_ss
 
 

@@ -5,7 +5,9 @@ import numpy as np
 import pytest
 import scipy.integrate
 
-from controllers.paper import closed_loop_tf, controller_tf, plant_tf
+from controllers.models import closed_loop_tf
+
+from sstt_mj.paper_case import controller_tf, plant_tf
 from controllers.runtime import ForceController, StateSpaceFilter
 from sstt_mj import assemble as simulation
 from sstt_mj.experimental.actuator import IdentifiedActuator

@@ -7,7 +7,7 @@ import pytest
 
 from controllers import design
 from controllers.analysis import bandwidth_hz
-from controllers.paper import CONTROL_RATE_HZ
+from sstt_mj.paper_case import CONTROL_RATE_HZ
 
 HALF_SAMPLE_S = 0.5 / CONTROL_RATE_HZ
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from controllers import identification as ident
-from controllers.paper import CONTROL_RATE_HZ, plant_tf
+from sstt_mj.paper_case import CONTROL_RATE_HZ, plant_tf
 from sstt_mj.experimental.actuator import IdentifiedActuator
 
 RATE = CONTROL_RATE_HZ

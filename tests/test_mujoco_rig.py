@@ -451,7 +451,7 @@ def test_identification_on_the_mujoco_rig_recovers_eqn_3_1():
     the identification is the same (bit-identical force: the actuator is a force source);
     what it gives with seal friction is printed, not bounded."""
     from controllers import identification as ident
-    from controllers.paper import plant_tf
+    from sstt_mj.paper_case import plant_tf
 
     f = np.linspace(1.0, 80.0, 800)
     P = plant_tf()(2j * np.pi * f)

@@ -7,7 +7,7 @@
   stiffness, damping, stroke, stops, timestep); this file is the default case.
 
   Coordinates: every joint is a slide along world x.  table_x is the table displacement
-  (absolute); story1, story2 are the story drifts x_j of METHOD.md (floor j relative to
+  (absolute); story1, story2 are the story drifts x_j of docs/method.md (floor j relative to
   floor j-1); piston is the stroke (the mass relative to the top floor).
 -->
 <mujoco model="sstt_rig">

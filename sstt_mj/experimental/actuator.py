@@ -1,6 +1,6 @@
 """Actuator models of the controlled-mass system: valve command in, force on the mass out.
 
-Sign convention (METHOD.md): the actuator pushes the mass with force ``F``; the floor
+Sign convention (docs/method.md): the actuator pushes the mass with force ``F``; the floor
 receives ``-F``. Everything in sstt_mj reports the *interface force* ``f_m = -F``, the
 force on the separation floor, which must equal the computational base shear ``R_{i+1}``.
 The load cell is read in that same sense, so the controller's reference is ``R_{i+1}``.
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.paper import FORCE_CAPACITY_N, plant_tf
+from sstt_mj.paper_case import FORCE_CAPACITY_N, plant_tf
 from controllers.runtime import StateSpaceFilter
 
 

@@ -40,7 +40,7 @@ Servo table
     (control-structure interaction); the table acceleration then differs from the ground
     motion and the experimental acceleration compatibility error becomes visible.
 
-Sign of the interface force (METHOD.md, :mod:`sstt_mj.experimental.actuator`)
+Sign of the interface force (docs/method.md, :mod:`sstt_mj.experimental.actuator`)
     ``actuator.force`` is ``f_m``, the force on the separation floor; the motor
     ``actuator_force`` on joint ``piston`` gets ``F = -f_m``, which pushes the mass with
     ``+F`` and the floor with ``-F = f_m``. The load cell reports ``-F`` (= ``f_m``).

@@ -34,7 +34,7 @@ import numpy as np
 import scipy.signal
 
 from controllers.design import loops
-from controllers.paper import controller_tf, plant_tf
+from sstt_mj.paper_case import controller_tf, plant_tf
 from controllers.runtime import discretize
 
 from sstt_mj.config import RunConfig

@@ -4,7 +4,7 @@ Coordinates
 -----------
 The building has ``n`` floors on a moving base. ``u_j`` is the displacement of floor ``j``
 relative to the base (the ground, or the shake table); the drift of story ``j`` is
-``x_j = u_j - u_{j-1}`` (``u_0 = 0``), as in METHOD.md. The equations of motion of the
+``x_j = u_j - u_{j-1}`` (``u_0 = 0``), as in docs/method.md. The equations of motion of the
 entire structure in ``u`` coordinates are Eqn 2.1 of the paper::
 
     M u'' + C u' + K u = -M 1 a_g
@@ -22,7 +22,7 @@ Damping models
 ``"rayleigh"``
     ``C = a0 M + a1 K`` with the configured ratio in modes 1 and 2. The mass term ties each
     floor to its base; in a substructure the base of the upper part is floor ``i`` and not
-    the ground, so the split is no longer exactly the entire structure (METHOD.md). Offered
+    the ground, so the split is no longer exactly the entire structure (docs/method.md). Offered
     because it is common in practice; the error it brings is part of what a run reports.
 """
 
@@ -32,6 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+
+from sstt_mj import paper_case as paper
 
 DAMPING_MODELS = ("story", "rayleigh")
 
@@ -101,10 +103,10 @@ class ShearBuilding:
     damping_model : {"story", "rayleigh"}
     """
 
-    floors: int = 6
-    floor_mass: float = 35.0
-    first_frequency_hz: float = 2.5
-    damping_ratio: float = 0.05
+    floors: int = paper.FLOORS
+    floor_mass: float = paper.FLOOR_MASS_KG
+    first_frequency_hz: float = paper.FIRST_FREQUENCY_HZ
+    damping_ratio: float = paper.DAMPING_RATIO
     damping_model: str = "story"
 
     def __post_init__(self) -> None:
