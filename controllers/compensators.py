@@ -25,7 +25,7 @@ import control as ct
 import numpy as np
 import scipy.signal
 
-from .runtime import balanced_ss
+from .realization import balanced_ss
 
 
 def lagrange_extrapolation_weights(order: int, ahead: float) -> np.ndarray:

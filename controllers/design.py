@@ -25,7 +25,7 @@ import numpy as np
 
 from .analysis import REPORT_FREQUENCIES_HZ, bandwidth_hz, loop_report
 from .paper import CONTROL_RATE_HZ, closed_loop_tf, controller_tf, plant_tf
-from .runtime import discretize
+from .realization import discretize
 
 PAPER_CLAIM = "effective bandwidth of 20 Hz and minimal phase lag up to 10 Hz (Fig. 4)"
 MARK_FREQUENCIES_HZ = (10.0, 20.0)

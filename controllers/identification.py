@@ -340,9 +340,10 @@ def load_record(path, rate_hz: float = CONTROL_RATE_HZ):
 
 def write_outputs(result: dict, out) -> dict[str, Path]:
     """Write ``frf_fit.png``, ``plant_fit.json``, ``plant_fit.txt`` (plain coefficients) and
-    ``plant_ss.json`` (balanced ZOH state space in the ``controllers.runtime`` file format,
-    readable by :meth:`~controllers.runtime.ForceController.load`)."""
-    from .runtime import ForceController, StateSpaceFilter
+    ``plant_ss.json`` (balanced ZOH state space in the ``controllers.realization`` file format,
+    readable by :meth:`~controllers.force_controller.ForceController.load`)."""
+    from .realization import StateSpaceFilter
+    from .force_controller import ForceController
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -406,50 +407,19 @@ def format_errors(result: dict) -> str:
     return "\n".join(lines)
 
 
-# ---- virtual plants ------------------------------------------------------------------------
-def _actuator(rate_hz: float):
-    from sstt_mj.experimental.actuator import IdentifiedActuator
+# ---- command line (moves to sstt_mj.cli) ---------------------------------------------------
+def _virtual_actuator(rate_hz: float):
+    from sstt_mj.lab.identification import virtual_actuator
 
-    return IdentifiedActuator(rate_hz)
-
-
-class MuJoCoRigPlant:
-    """The MuJoCo rig as a fixed-base plant: ``step(valve command [V]) -> load cell [N]``.
-
-    The table is held at rest (ideal table, zero acceleration), the floors are as
-    configured, the actuator is the rig's own (Eqn 3.1, plus ``interface.added_delay_s``).
-    The load cell is read in the ``f_m`` sense, the sense of Eqn 3.1's output.
-    """
-
-    def __init__(self, rig):
-        self.rig = rig
-
-    def reset(self) -> None:
-        self.rig.reset(0.0)
-
-    def step(self, command: float) -> float:
-        self.rig.step(command, 0.0)
-        return self.rig.load_cell()
+    return virtual_actuator(rate_hz)
 
 
-def mujoco_rig_plant(config=None, rate_hz: float = CONTROL_RATE_HZ) -> MuJoCoRigPlant:
-    """:class:`MuJoCoRigPlant` of a configuration file (None: the paper case)."""
-    from sstt_mj.experimental.actuator import IdentifiedActuator
-    from sstt_mj.config import RunConfig
-    from sstt_mj.experimental.mujoco_rig import MuJoCoRig
-    from sstt_mj.assemble import building_from
+def _mujoco_rig_plant(config, rate_hz: float):
+    from sstt_mj.lab.identification import mujoco_rig_plant
 
-    cfg = RunConfig.load(config) if config else RunConfig()
-    cfg = cfg.replace(rig={"kind": "mujoco", "table": "ideal"})
-    phys = cfg.integration.substeps / cfg.integration.dt_s
-    if abs(phys - rate_hz) > 1e-9 * rate_hz:
-        raise IdentificationError(f"the rig runs at {phys:g} Hz, not --rate {rate_hz:g}")
-    delay = int(round(cfg.interface.added_delay_s * phys))
-    act = IdentifiedActuator(phys, cfg.cms.force_capacity_n, delay_samples=delay)
-    return MuJoCoRigPlant(MuJoCoRig(cfg, building_from(cfg), act))
+    return mujoco_rig_plant(config, rate_hz)
 
 
-# ---- command line -------------------------------------------------------------------------
 def _ints(text):
     try:
         n, d = (int(v) for v in text.split(","))
@@ -491,8 +461,8 @@ def cmd_identify(args) -> int:
     try:
         if args.virtual:
             rig = getattr(args, "rig", "actuator")
-            plant = (mujoco_rig_plant(getattr(args, "config", None), rate) if rig == "mujoco"
-                     else _actuator(rate))
+            plant = (_mujoco_rig_plant(getattr(args, "config", None), rate) if rig == "mujoco"
+                     else _virtual_actuator(rate))
             x, y = white_noise_test(plant, args.duration, rate, rms_v=args.rms,
                                     seed=args.seed)
             lead = 0.5 if args.lead is None else args.lead

@@ -66,7 +66,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def cmd_rig_emulator(a) -> int:
-    from controllers.runtime import ForceController
+    from controllers.force_controller import ForceController
 
     from .emulator import RigEmulator
     from .target import make_engine, mujoco_available
@@ -159,7 +159,7 @@ def _add_export(subparsers) -> None:
 
 
 def _cmd_export(a) -> int:
-    from controllers.runtime import ForceController
+    from controllers.force_controller import ForceController
 
     from .export_c import export
     from .target import build_parts

@@ -106,7 +106,7 @@ def export(controller, out_dir, prefix: str = "sstt_ctrl") -> dict[str, Path]:
 
     Parameters
     ----------
-    controller : controllers.runtime.ForceController
+    controller : controllers.force_controller.ForceController
     out_dir : path-like
     prefix : str
         C identifier prefix (and file stem).

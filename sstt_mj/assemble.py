@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from sstt_mj.paper_case import controller_tf
-from controllers.runtime import ForceController, PassThrough, StateSpaceFilter
+from controllers.realization import StateSpaceFilter
+from controllers.force_controller import ForceController, PassThrough
 
 from sstt_mj.experimental.actuator import IdealActuator, IdentifiedActuator
 from sstt_mj.computational import ComputationalSubstructure

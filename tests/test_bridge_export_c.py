@@ -13,7 +13,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from controllers.runtime import ForceController
+from controllers.force_controller import ForceController
 from hardware_bridge.export_c import export, write_driver
 from hardware_bridge.target import build_parts
 from sstt_mj.config import RunConfig

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from sstt_mj.paper_case import controller_tf, plant_tf
-from controllers.runtime import ForceController, StateSpaceFilter, balanced_ss
+from controllers.realization import StateSpaceFilter, balanced_ss
+from controllers.force_controller import ForceController
 
 
 def test_balancing_tames_the_companion_form():

@@ -8,7 +8,8 @@ import scipy.integrate
 from controllers.models import closed_loop_tf
 
 from sstt_mj.paper_case import controller_tf, plant_tf
-from controllers.runtime import ForceController, StateSpaceFilter
+from controllers.realization import StateSpaceFilter
+from controllers.force_controller import ForceController
 from sstt_mj import assemble as simulation
 from sstt_mj.experimental.actuator import IdentifiedActuator
 from sstt_mj.config import RunConfig

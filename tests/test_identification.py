@@ -73,7 +73,7 @@ def test_recorded_file_round_trip(virtual_test, tmp_path, suffix):
     np.testing.assert_allclose(data["den"], direct["fit"].den[0][0], rtol=1e-9)
     assert (out / "frf_fit.png").stat().st_size > 10_000
     assert "num =" in (out / "plant_fit.txt").read_text()
-    from controllers.runtime import ForceController
+    from controllers.force_controller import ForceController
     assert ForceController.load(out / "plant_ss.json").rate_hz == RATE
 
 

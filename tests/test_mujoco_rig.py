@@ -451,11 +451,12 @@ def test_identification_on_the_mujoco_rig_recovers_eqn_3_1():
     the identification is the same (bit-identical force: the actuator is a force source);
     what it gives with seal friction is printed, not bounded."""
     from controllers import identification as ident
+    from sstt_mj.lab.identification import mujoco_rig_plant
     from sstt_mj.paper_case import plant_tf
 
     f = np.linspace(1.0, 80.0, 800)
     P = plant_tf()(2j * np.pi * f)
-    plant = ident.mujoco_rig_plant()
+    plant = mujoco_rig_plant()
     x, y = ident.white_noise_test(plant, 60.0, 4000.0, seed=0)
     assert_no_warnings(plant.rig.data)
     ratio = ident.identify(x, y, 4000.0, lead_samples=0.5)["fit"](2j * np.pi * f) / P

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from sstt_mj.paper_case import FORCE_CAPACITY_N, plant_tf
-from controllers.runtime import StateSpaceFilter
+from controllers.realization import StateSpaceFilter
 
 
 class CommandDelay:

@@ -35,7 +35,7 @@ import scipy.signal
 
 from controllers.design import loops
 from sstt_mj.paper_case import controller_tf, plant_tf
-from controllers.runtime import discretize
+from controllers.realization import discretize
 
 from sstt_mj.config import RunConfig
 

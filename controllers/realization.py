@@ -1,4 +1,4 @@
-"""Run-time discrete state-space objects: the only controller implementation in sstt_mj.
+"""Realisations: continuous LTI models balanced, discretised and run as float64 state space.
 
 A continuous transfer function is realised, balanced (a diagonal similarity from LAPACK's
 ``gebal`` via :func:`scipy.linalg.matrix_balance`, which brings the paper's plant from a
@@ -9,15 +9,10 @@ polynomial coefficients are never used at run time.
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
 
 import control as ct
 import numpy as np
 import scipy.linalg
-
-FILE_FORMAT = "sstt_mj.state_space/1"
-
 
 def balanced_ss(sys) -> ct.StateSpace:
     """A state-space realisation of ``sys`` balanced by a diagonal similarity transform."""
@@ -106,74 +101,3 @@ class StateSpaceFilter:
     def to_dict(self) -> dict:
         return {"A": self.A.tolist(), "B": self.B.tolist(), "C": self.C.tolist(),
                 "D": self.D, "rate_hz": self.rate_hz}
-
-
-class ForceController:
-    """Error-driven force controller: ``command = H_C(reference - measurement)``.
-
-    Parameters
-    ----------
-    filt : StateSpaceFilter
-        The discretised controller.
-    command_limit : float or None
-        Symmetric clamp on the valve command [V]; ``None`` for none. Saturated samples are
-        counted in ``saturated_samples``.
-    name : str
-        What the controller is (kept in saved files and reports).
-    """
-
-    def __init__(self, filt: StateSpaceFilter, command_limit: float | None = None,
-                 name: str = "controller"):
-        if command_limit is not None and not command_limit > 0:
-            raise ValueError(f"command_limit must be > 0 or None, got {command_limit!r}")
-        self.filt, self.command_limit, self.name = filt, command_limit, name
-        self.saturated_samples = 0
-
-    @property
-    def rate_hz(self) -> float:
-        return self.filt.rate_hz
-
-    def reset(self) -> None:
-        self.filt.reset()
-        self.saturated_samples = 0
-
-    def step(self, reference: float, measurement: float) -> float:
-        u = self.filt.step(reference - measurement)
-        lim = self.command_limit
-        if lim is not None and (u > lim or u < -lim):
-            self.saturated_samples += 1
-            u = lim if u > 0 else -lim
-        return u
-
-    def save(self, path) -> Path:
-        """Write the controller as a plain JSON file that :meth:`load` reads back exactly."""
-        path = Path(path)
-        data = {"format": FILE_FORMAT, "name": self.name,
-                "command_limit": self.command_limit, **self.filt.to_dict()}
-        path.write_text(json.dumps(data, indent=1))
-        return path
-
-    @classmethod
-    def load(cls, path) -> "ForceController":
-        path = Path(path)
-        try:
-            data = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise ValueError(f"{path}: not a controller file ({exc})") from None
-        if data.get("format") != FILE_FORMAT:
-            raise ValueError(f"{path}: format is {data.get('format')!r}, expected {FILE_FORMAT!r}")
-        filt = StateSpaceFilter(data["A"], data["B"], data["C"], data["D"], data["rate_hz"])
-        return cls(filt, data.get("command_limit"), data.get("name", "controller"))
-
-
-class PassThrough:
-    """The ideal interface: the command is the reference force itself (no loop, no lag)."""
-
-    name = "ideal"
-    saturated_samples = 0
-
-    def reset(self) -> None:
-        pass
-
-    def step(self, reference: float, measurement: float) -> float:
-        return reference

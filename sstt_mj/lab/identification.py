@@ -1,0 +1,52 @@
+"""Identification on the rig: the plants that ``sstt identify --virtual`` tests.
+
+The identification itself (white-noise test, H1 frequency response, rational fit) is
+:mod:`controllers.identification`; it drives any object with ``reset()`` and
+``step(command) -> force``. This module makes those objects from the virtual lab: the
+actuator model alone, or the MuJoCo rig with its table at rest.
+"""
+
+from __future__ import annotations
+
+from controllers.identification import IdentificationError
+from sstt_mj.assemble import building_from
+from sstt_mj.config import RunConfig
+from sstt_mj.experimental.actuator import IdentifiedActuator
+from sstt_mj.experimental.mujoco_rig import MuJoCoRig
+from sstt_mj.paper_case import CONTROL_RATE_HZ
+
+
+def virtual_actuator(rate_hz: float) -> IdentifiedActuator:
+    """Eqn 3.1 alone at ``rate_hz``: the fixed-base actuator of the paper's identification."""
+    return IdentifiedActuator(rate_hz)
+
+
+class MuJoCoRigPlant:
+    """The MuJoCo rig as a fixed-base plant: ``step(valve command [V]) -> load cell [N]``.
+
+    The table is held at rest (ideal table, zero acceleration), the floors are as
+    configured, the actuator is the rig's own (Eqn 3.1, plus ``interface.added_delay_s``).
+    The load cell is read in the ``f_m`` sense, the sense of Eqn 3.1's output.
+    """
+
+    def __init__(self, rig):
+        self.rig = rig
+
+    def reset(self) -> None:
+        self.rig.reset(0.0)
+
+    def step(self, command: float) -> float:
+        self.rig.step(command, 0.0)
+        return self.rig.load_cell()
+
+
+def mujoco_rig_plant(config=None, rate_hz: float = CONTROL_RATE_HZ) -> MuJoCoRigPlant:
+    """:class:`MuJoCoRigPlant` of a configuration file (None: the paper case)."""
+    cfg = RunConfig.load(config) if config else RunConfig()
+    cfg = cfg.replace(rig={"kind": "mujoco", "table": "ideal"})
+    phys = cfg.integration.substeps / cfg.integration.dt_s
+    if abs(phys - rate_hz) > 1e-9 * rate_hz:
+        raise IdentificationError(f"the rig runs at {phys:g} Hz, not --rate {rate_hz:g}")
+    delay = int(round(cfg.interface.added_delay_s * phys))
+    act = IdentifiedActuator(phys, cfg.cms.force_capacity_n, delay_samples=delay)
+    return MuJoCoRigPlant(MuJoCoRig(cfg, building_from(cfg), act))
