@@ -22,6 +22,7 @@ from collections import Counter
 from dataclasses import dataclass
 
 from sstt_mj import paper_case as paper
+from sstt_mj.experimental.interface import RigSample
 
 from .protocol import Cmd, MsgType, Receiver, Status, encode
 from .target import Sample, TargetEngine
@@ -312,14 +313,15 @@ class DaqmxExperimental:
         self.ai.wait_for_next_sample_clock()
         self._values = self.ai.read()
 
-    def sample(self):
+    def sample(self) -> RigSample:
         import numpy as np
 
         n = self.n_floors
         a = np.array([self._scaled(f"floor_accel{j}") for j in range(n)])
         u = np.array([self._scaled(f"floor_disp{j}") for j in range(n)])
-        return (u, np.array(self._v), a, self._scaled("table_accel"), self.load_cell(),
-                self._scaled("stroke"))
+        # a physical rig knows its separation acceleration only through its accelerometer
+        return RigSample(u, np.array(self._v), a, self._scaled("table_accel"),
+                         self.load_cell(), self._scaled("stroke"), float(a[-1]))
 
     def close(self) -> None:
         self.ao.write([0.0, 0.0])

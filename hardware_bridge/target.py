@@ -150,17 +150,18 @@ class TargetEngine:
         self.reason = reason
 
     def sample(self) -> Sample:
-        u, v, a, table, force, stroke = self.rig.sample()
-        status = self.status
+        s = self.rig.sample()
+        status, stroke = self.status, s.stroke
         if abs(stroke) >= self.stroke_limit_m:
             status |= Status.END_STOP
         clamped = getattr(self.rig.actuator, "clamped_samples", 0)
         if clamped != self._clamped:
             status |= Status.LIMIT
             self._clamped = clamped
-        return Sample(self.seq, int(status), float(a[-1]), float(force), float(stroke),
-                      float(table), self.command, np.array(u, float), np.array(v, float),
-                      np.array(a, float), time.monotonic_ns())
+        return Sample(self.seq, int(status), s.separation_accel, float(s.force),
+                      float(stroke), float(s.table_accel), self.command,
+                      np.array(s.u, float), np.array(s.v, float), np.array(s.a_abs, float),
+                      time.monotonic_ns())
 
 
 def _sleep_until(t: float) -> None:

@@ -225,10 +225,10 @@ def test_ideal_table_reproduces_ground_motion():
         v0 = rig.data.qvel.copy()
         rig.step(0.0, ag[k])
         dv = (rig.data.qvel - v0) / h
-        a_table[k - 1] = rig.sample()[3]
+        a_table[k - 1] = rig.sample().table_accel
         a_kin[k - 1] = dv[vt]
         floors = dv[vt] + np.cumsum(dv[story])
-        floor_err = max(floor_err, np.max(np.abs(rig.sample()[2] - floors)))
+        floor_err = max(floor_err, np.max(np.abs(rig.sample().a_abs - floors)))
     assert_no_warnings(rig.data)
     peak = np.max(np.abs(ag))
     assert np.max(np.abs(a_table - ag[1:])) < 1e-6 * peak
@@ -247,7 +247,7 @@ def test_servo_table_tracks_with_visible_error():
     got = np.empty(len(ag) - 1)
     for k in range(1, len(ag)):
         rig.step(0.0, ag[k])
-        got[k - 1] = rig.sample()[3]
+        got[k - 1] = rig.sample().table_accel
     assert_no_warnings(rig.data)
     err = 100 * np.sqrt(np.mean((got - ag[1:]) ** 2)) / np.max(np.abs(ag))
     assert 1.0 < err < 60.0
@@ -334,7 +334,8 @@ def test_end_stop_hit_reported_with_plausible_force():
     peak = np.max(K * r + 2 * z * np.sqrt(K * m_eff) * rdot) + 500.0 * m_eff / 35.0
     assert ev[0]["peak_force_n"] == pytest.approx(peak, rel=0.15)
     # resting on the stop, the stop carries the push and the mass's inertial force
-    _, _, a, _, _, stroke = rig.sample()
+    s = rig.sample()
+    a, stroke = s.a_abs, s.stroke
     stop_force = 500.0 + 52.7 * a[-1]
     assert -stroke - 0.078 == pytest.approx(stop_force / K, rel=1e-2)
     assert rig.report()["mujoco_warnings"] == {}
@@ -343,7 +344,7 @@ def test_end_stop_hit_reported_with_plausible_force():
 def test_end_stops_off_lets_stroke_run_free():
     rig = _push(PAPER.replace(rig={"end_stops": False}), 500.0, 0.5)
     assert rig.end_stop_events() == []
-    assert abs(rig.sample()[5]) > 0.078
+    assert abs(rig.sample().stroke) > 0.078
 
 
 # ---- sensors ----------------------------------------------------------------------------------
@@ -360,7 +361,9 @@ def test_sensor_noise_seeded_and_sized():
         out = np.empty((n, 4))
         for k in range(n):
             rig.step(0.0, 0.0)
-            u, v, a, at, f, s = rig.sample()
+            smp = rig.sample()
+            u, v, a, at, f, s = (smp.u, smp.v, smp.a_abs, smp.table_accel, smp.force,
+                                 smp.stroke)
             out[k] = a[-1], at, rig.load_cell(), s
         assert_no_warnings(rig.data)
         return out

@@ -132,7 +132,7 @@ class CouplingLoop:
         self._clamped_at_check = 0
         if self.compensator is not None:
             self.compensator.reset()
-        self._record(H, 0, self.comp.reset(self.rig.sample()[2][-1]), 0.0, 0.0)
+        self._record(H, 0, self.comp.reset(self.rig.sample().separation_accel), 0.0, 0.0)
         return H
 
     def reference(self, H: Histories, n: int) -> float:
@@ -145,7 +145,7 @@ class CouplingLoop:
     def finish_step(self, H: Histories, n: int, reference: float, command: float) -> None:
         """After the physics samples of step ``n -> n+1``: the computational step, the
         record of ``t_{n+1}`` and the divergence check."""
-        shear = self.comp.step(self.rig.sample()[2][-1])
+        shear = self.comp.step(self.rig.sample().separation_accel)
         self._record(H, n + 1, shear, reference, command)
         if (n + 1) % self.CHECK_EVERY == 0:
             self._check(H, n + 1)
@@ -215,21 +215,22 @@ class CouplingLoop:
         self._clamped_at_check = clamped
 
     def _record(self, H: Histories, n: int, shear: float, reference: float, command: float):
-        u, v, a, table_accel, force, stroke = self.rig.sample()
+        s = self.rig.sample()
+        u, v = s.u, s.v
         ne = len(u)
-        H.u[n, :ne], H.v[n, :ne], H.a_abs[n, :ne] = u, v, a
+        H.u[n, :ne], H.v[n, :ne], H.a_abs[n, :ne] = u, v, s.a_abs
         zc, nc = self.comp.state, self.comp.sub.ndof
-        a_sep = a[-1]
+        a_drive = s.separation_accel   # what drives the computational floors (measured)
         H.u[n, ne:] = u[-1] + zc[:nc]
         H.v[n, ne:] = v[-1] + zc[nc:2 * nc]
-        H.a_abs[n, ne:] = a_sep + zc[2 * nc:]
-        H.table_accel[n] = table_accel
-        H.separation_accel[n] = a_sep
-        H.computational_base_accel[n] = a_sep
+        H.a_abs[n, ne:] = a_drive + zc[2 * nc:]
+        H.table_accel[n] = s.table_accel
+        H.separation_accel[n] = s.separation_accel_true
+        H.computational_base_accel[n] = a_drive
         H.base_shear[n] = shear
         H.reference_force[n] = reference
-        H.achieved_force[n] = force
-        H.stroke[n] = stroke
+        H.achieved_force[n] = s.force
+        H.stroke[n] = s.stroke
         H.command[n] = command
 
 

@@ -67,6 +67,7 @@ import mujoco
 import numpy as np
 
 from sstt_mj.experimental.assets import mjcf_dir
+from sstt_mj.experimental.interface import RigSample
 from sstt_mj.structure.building import ShearBuilding
 
 RIG_XML = "rig.xml"
@@ -436,7 +437,7 @@ class MuJoCoRig:
                 self._track_stop(s)
 
     def sample(self):
-        """``(u, v, a_abs, table_accel, force, stroke)`` now, like the twin's.
+        """The sensors now, a :class:`~sstt_mj.experimental.interface.RigSample`.
 
         ``u, v`` [m, m/s]: floors relative to the table (sums of the story drifts);
         ``a_abs`` [m/s^2]: the floors' accelerometers; ``table_accel``: the table's;
@@ -450,11 +451,13 @@ class MuJoCoRig:
         np.take(self._sd, self._s_accel, out=self._a)
         n = self.n_floors
         table = self._sd[self._s_table_accel]
+        true_sep = float(self._a[-1])
         if self._noisy:
             self._a += self._noise[1:n + 1]
             table += self._noise[0]
-        self._sample = (self._u, self._v, self._a, float(table), self._force,
-                        float(self._sd[self._s_piston] + self._noise[n + 2]))
+        self._sample = RigSample(self._u, self._v, self._a, float(table), self._force,
+                                 float(self._sd[self._s_piston] + self._noise[n + 2]),
+                                 true_sep)
         self._sampled_at = self._steps
         return self._sample
 

@@ -1,25 +1,16 @@
-"""Experimental substructures: what stands on the shake table, seen through its sensors.
+"""The numerical twin: the experimental floors integrated by Newmark, behind the rig
+interface of :mod:`sstt_mj.experimental.interface`.
 
-Every rig (the numerical twin here, the MuJoCo rig, a real rig behind the hardware bridge)
-offers the same small interface to the coupling loop:
-
-``reset(a_g0)``
-    At rest, table acceleration ``a_g0``.
-``load_cell() -> float``
-    Measured interface force on the separation floor [N] (the controller's feedback).
-``step(command, table_accel)``
-    Advance one physics sample under valve ``command`` while the table is driven towards
-    the acceleration ``table_accel`` [m/s^2] of the end of the sample.
-``sample() -> (u, v, a_abs, table_accel, force, stroke)``
-    Floors' displacement and velocity relative to the table [m, m/s], their absolute
-    accelerations [m/s^2], the table's acceleration, the interface force on floor i [N]
-    and the piston stroke (mass relative to floor i) [m], at the current time.
+It is the paper's own experimental substructure (its numerical study): an ideal table,
+the floors at the structural step, the actuator at the physics rate. It cross-checks the
+MuJoCo rig and is the fast rig of sweeps.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from sstt_mj.experimental.interface import RigSample
 from sstt_mj.structure.newmark import Newmark
 from sstt_mj.structure.building import LinearSubstructure
 
@@ -101,8 +92,9 @@ class NumericalTwin:
 
     def sample(self):
         nd, z = self.n_floors, self.nm.state
-        return (z[:nd], z[nd:2 * nd], z[2 * nd:] + self.table_accel, self.table_accel,
-                self.actuator.force, self.stroke)
+        a = z[2 * nd:] + self.table_accel
+        return RigSample(z[:nd], z[nd:2 * nd], a, self.table_accel, self.actuator.force,
+                         self.stroke, float(a[-1]))
 
     def affine_separation_accel(self, table_accel: float) -> tuple[float, float]:
         """``(a0, h)`` with next step's floor-i absolute acceleration ``a0 + h f`` (exact

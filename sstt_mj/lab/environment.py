@@ -62,10 +62,10 @@ class SubstructurePhysics(control.Physics):
         return self.stepped.measured_force()
 
     def stroke(self) -> float:
-        return float(self.stepped.loop.rig.sample()[5])
+        return float(self.stepped.loop.rig.sample().stroke)
 
     def floor_accelerations(self) -> np.ndarray:
-        return np.array(self.stepped.loop.rig.sample()[2], dtype=float)
+        return np.array(self.stepped.loop.rig.sample().a_abs, dtype=float)
 
 
 class ForceTrackingTask(control.Task):

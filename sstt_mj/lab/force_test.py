@@ -147,7 +147,7 @@ def run_force_test(cfg: RunConfig | None = None, amplitude_n: float = 89.0,
         rig.step(u[k], 0.0)
         y[k + 1] = rig.load_cell()
         ff[k + 1] = rig.floor_force()
-        stroke[k + 1] = rig.sample()[5]
+        stroke[k + 1] = rig.sample().stroke
         xm[k + 1] = qpos.sum() - qpos[qt]  # nested slides: the mass relative to the table
     warnings = rig.warnings()
 

@@ -80,7 +80,7 @@ def measure(cfg: RunConfig | None = None, duration_s: float = 60.0, rms_n: float
     for k in range(n - 1):
         rig.step(ctrl.step(r[k], y[k]), 0.0)
         y[k + 1] = rig.load_cell()
-        stroke[k + 1] = rig.sample()[5]
+        stroke[k + 1] = rig.sample().stroke
     nper = int(segment_s * rate)
     f, pry = scipy.signal.csd(r, y, fs=rate, nperseg=nper)
     _, prr = scipy.signal.welch(r, fs=rate, nperseg=nper)
