@@ -5,8 +5,9 @@ import pytest
 
 from sstt_mj import assemble as simulation
 from sstt_mj.config import RunConfig
-from sstt_mj.outputs.run_folder import load_histories, write_run
-from sstt_mj.outputs.replay import DEFAULT_MAGNIFICATION, SERIES_COUNT
+from sstt_mj.outputs.files import load_histories
+from sstt_mj.outputs.replay import DEFAULT_MAGNIFICATION
+from sstt_mj.outputs.run_folder import write_run
 
 rc = pytest.importorskip("rerun.chunk")
 
@@ -17,6 +18,16 @@ def run_folder(tmp_path_factory):
     result = simulation.run(RunConfig().replace(motion={"duration_s": 3.0}))
     write_run(result, folder)
     return folder
+
+
+SERIES = {f"/force/{s}" for s in ("desired_base_shear", "sent_reference", "achieved")} | {
+    f"/top_floor/{q}/{w}" for q in ("displacement", "velocity", "acceleration")
+    for w in ("entire", "substructured")} | {
+    f"/stroke/{s}" for s in ("stroke_mm", "limit_plus_mm", "limit_minus_mm")} | {
+    "/table/table_accel", "/table/ground_accel"} | {
+    f"/compatibility/{s}_error" for s in ("experimental_accel", "computational_accel",
+                                          "interface_force")}
+"""Every scalar series the recording must hold: the README's list, written out."""
 
 
 def read_back(path):
@@ -44,8 +55,8 @@ def test_series_equal_the_saved_histories(run_folder):
                 "/stroke/stroke_mm": h["stroke"] * 1e3,
                 "/table/ground_accel": h["ground_accel"],
                 "/compatibility/interface_force_error": h["achieved_force"] - h["base_shear"]}
-    series = [e for e, cols in data.items() if "Scalars:scalars" in cols]
-    assert len(series) == SERIES_COUNT
+    series = {e for e, cols in data.items() if "Scalars:scalars" in cols}
+    assert series == SERIES
     for ent, values in expected.items():
         got = np.array([v[0] for v in data[ent]["Scalars:scalars"]])
         assert len(got) == len(h["t"]), ent
@@ -70,6 +81,29 @@ def test_scene_holds_the_rig_and_the_computational_floors(run_folder):
                                DEFAULT_MAGNIFICATION * h["u"][::every, 1], atol=1e-5)
     info = data["/info"]
     assert any("magnified x10" in str(v) for v in info.get("TextDocument:text", []))
+
+
+def test_the_folder_holds_no_temporary_file(run_folder):
+    """Every file was written to a temporary name and moved into place: none is left over."""
+    names = sorted(p.name for p in run_folder.iterdir())
+    assert names == sorted(["config.toml", "histories.npz", "summary.json", "recording.rrd",
+                            "report.md", "interface_force.png", "top_floor.png",
+                            "stroke.png", "ground_motion.png"])
+
+
+def test_the_table_moves_by_the_double_integral_of_its_acceleration(run_folder):
+    """The replay's table path is the recorded table acceleration integrated twice from rest
+    (trapezoidal rule, an independent numpy cumsum here). rerun stores translations as
+    float32: 1e-7 relative of the metre-scale path, so 1e-6 m covers the 3 s run."""
+    h = load_histories(run_folder)
+    data = read_back(run_folder / "recording.rrd")
+    table = np.array(data["/scene/table"]["Transform3D:translation"])[:, 0, 0]
+    every = (len(h["t"]) - 1) // (len(table) - 1)
+    dt, a = float(h["t"][1] - h["t"][0]), h["table_accel"]
+    v = np.concatenate([[0.0], np.cumsum(0.5 * dt * (a[1:] + a[:-1]))])
+    x = np.concatenate([[0.0], np.cumsum(0.5 * dt * (v[1:] + v[:-1]))])
+    assert np.max(np.abs(x)) > 1e-3   # the table does move
+    np.testing.assert_allclose(table - table[0], x[::every], rtol=0, atol=1e-6)
 
 
 def test_report_is_readable_without_the_program(run_folder):

@@ -127,7 +127,8 @@ def cmd_run(a) -> int:
     from tqdm import tqdm
 
     from sstt_mj import assemble as simulation
-    from sstt_mj.outputs.run_folder import summary_table, write_run
+    from sstt_mj.outputs.run_folder import write_run
+    from sstt_mj.outputs.summary import summary_table
 
     cfg = _config_from_args(a)
     out = a.out or _default_out(cfg)

@@ -23,6 +23,7 @@ from sstt_mj.units import G
 __all__ = [
     "GroundMotion",
     "GroundMotionError",
+    "integrate_from_rest",
     "load_motion",
     "read_at2",
     "read_csv",
@@ -43,6 +44,17 @@ _OTHER_UNITS = {"s", "m", "cm", "mm", "m/s", "cm/s", "mm/s"}
 
 class GroundMotionError(ValueError):
     """A ground-motion file or record is malformed or unusable."""
+
+
+def integrate_from_rest(accel, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity and displacement of an acceleration sampled every ``dt`` [s], from rest.
+
+    The trapezoidal rule, twice (``scipy.integrate.cumulative_trapezoid`` with ``dx=dt``);
+    both arrays have the length of ``accel`` and start at 0. The one double integration of
+    sstt_mj: the ground motion's table demand, the table's path in the replay and the video.
+    """
+    vel = integrate.cumulative_trapezoid(accel, dx=dt, initial=0.0)
+    return vel, integrate.cumulative_trapezoid(vel, dx=dt, initial=0.0)
 
 
 def _err(path: str | Path, message: str, line: int | None = None) -> GroundMotionError:
@@ -265,11 +277,11 @@ class GroundMotion:
     # --- integrals and table demand --------------------------------------------------
     def velocity(self) -> np.ndarray:
         """Ground velocity in m/s by trapezoidal integration from rest, shape (npts,)."""
-        return integrate.cumulative_trapezoid(self.accel, dx=self.dt, initial=0.0)
+        return integrate_from_rest(self.accel, self.dt)[0]
 
     def displacement(self) -> np.ndarray:
         """Ground displacement in m by trapezoidal integration of :meth:`velocity` from rest."""
-        return integrate.cumulative_trapezoid(self.velocity(), dx=self.dt, initial=0.0)
+        return integrate_from_rest(self.accel, self.dt)[1]
 
     def table_demand(self) -> dict[str, float]:
         """What a shake table must reproduce to play this record.
@@ -280,7 +292,7 @@ class GroundMotion:
             ``peak_accel_m_s2`` (m/s^2), ``peak_velocity_m_s`` (m/s),
             ``peak_displacement_m`` (m) and ``displacement_range_m`` (max - min, m).
         """
-        vel, disp = self.velocity(), self.displacement()
+        vel, disp = integrate_from_rest(self.accel, self.dt)
         return {
             "peak_accel_m_s2": self.pga,
             "peak_velocity_m_s": float(np.max(np.abs(vel))),

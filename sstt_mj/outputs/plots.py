@@ -6,18 +6,19 @@ from pathlib import Path
 
 import matplotlib
 
+from sstt_mj.outputs.files import atomic_path
 from sstt_mj.units import G
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 
-
 def _save(fig, path: Path) -> Path:
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
-    return path
+    return Path(path)
 
 
 def interface_force(result, path: Path) -> Path:
@@ -88,6 +89,7 @@ def ground_motion(result, path: Path) -> Path:
 
 
 def all_figures(result, folder: Path) -> list[Path]:
+    """The four figures of a run folder."""
     folder = Path(folder)
     return [interface_force(result, folder / "interface_force.png"),
             top_floor(result, folder / "top_floor.png"),

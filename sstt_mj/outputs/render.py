@@ -10,15 +10,15 @@ Scales
     ``magnification``; the stroke of the mass is drawn at true scale (it is already tens of
     centimetres in a typical run). The table is drawn fixed (``table="fixed"``, the default)
     or at its true displacement integrated twice from the recorded table acceleration
-    (``table="integrated"``, trapezoidal rule from rest; a record's metres of drift may
-    leave the picture). The scales are printed and written to ``render_info.txt``.
+    (``table="integrated"``, :func:`sstt_mj.motion.records.integrate_from_rest`; a record's
+    metres of drift may leave the picture). The scales are printed and written to ``render_info.txt``.
 Rendering backend
     ``MUJOCO_GL`` is set to ``egl`` (unless already set) before MuJoCo is imported here;
     MuJoCo picks its OpenGL backend at its first import, so a program that imported
     mujoco earlier must set ``MUJOCO_GL=egl`` itself.
 Output
-    An MP4 (PyAV, FFmpeg's LGPL ``mpeg4`` encoder), or PNG frames in a folder ``frames/``
-    when PyAV is not installed.
+    An MP4 (PyAV, FFmpeg's LGPL ``mpeg4`` encoder) and ``render_info.txt`` beside it, each
+    written atomically.
 """
 
 from __future__ import annotations
@@ -29,23 +29,23 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from pathlib import Path  # noqa: E402
 
+import av  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from sstt_mj.experimental.assets import mjcf_dir  # noqa: E402
+from sstt_mj.assemble import building_from  # noqa: E402
 from sstt_mj.config import RunConfig  # noqa: E402
+from sstt_mj.experimental.assets import mjcf_dir  # noqa: E402
 from sstt_mj.experimental.mujoco_rig import build_spec  # noqa: E402
-from sstt_mj.structure.building import ShearBuilding  # noqa: E402
+from sstt_mj.motion.records import integrate_from_rest  # noqa: E402
+from sstt_mj.outputs import files  # noqa: E402
 
 _PREFIX = "rig/"
 
 
 def scene_model(cfg: RunConfig) -> mujoco.MjModel:
     """``scene.xml`` with its rig replaced by the run's (MjSpec attach, names ``rig/...``)."""
-    s = cfg.structure
-    building = ShearBuilding(s.floors, s.floor_mass_kg, s.first_frequency_hz,
-                             s.damping_ratio, s.damping_model)
-    rig = build_spec(cfg, building)
+    rig = build_spec(cfg, building_from(cfg))
     rig.delete(rig.key("home"))
     scene = mujoco.MjSpec.from_file(str(mjcf_dir() / "scene.xml"))
     scene.delete(scene.key("home"))
@@ -54,22 +54,15 @@ def scene_model(cfg: RunConfig) -> mujoco.MjModel:
     return scene.compile()
 
 
-def _table_displacement(t: np.ndarray, accel: np.ndarray) -> np.ndarray:
-    dt = np.diff(t)
-    v = np.concatenate([[0.0], np.cumsum(0.5 * (accel[1:] + accel[:-1]) * dt)])
-    return np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt)])
-
-
 def render_run(run_folder, out=None, fps: int = 30, magnification: float = 20.0,
                width: int = 640, height: int = 480, table: str = "fixed") -> Path:
-    """Render a run folder (``config.toml`` + ``histories.npz``) to a video or PNG frames.
+    """Render a run folder (``config.toml`` + ``histories.npz``) to an MP4.
 
     Parameters
     ----------
     run_folder : path
     out : path, optional
-        Video file (default ``run_folder/render.mp4``) or, without PyAV, the frames
-        folder (default ``run_folder/frames``).
+        Video file (default ``run_folder/render.mp4``).
     fps : int
         Frames per second of simulated time (real-time playback).
     magnification : float
@@ -80,12 +73,12 @@ def render_run(run_folder, out=None, fps: int = 30, magnification: float = 20.0,
 
     Returns
     -------
-    Path of the video or of the frames folder.
+    Path of the video.
     """
     folder = Path(run_folder)
-    cfg = RunConfig.load(folder / "config.toml")
-    with np.load(folder / "histories.npz") as h:
-        t, u, stroke, a_table = h["t"], h["u"], h["stroke"], h["table_accel"]
+    cfg = RunConfig.load(folder / files.CONFIG)
+    h = files.load_histories(folder)
+    t, u, stroke, a_table = h["t"], h["u"], h["stroke"], h["table_accel"]
     if table not in ("fixed", "integrated"):
         raise ValueError(f"table must be 'fixed' or 'integrated', got {table!r}")
     n = cfg.structure.split_floor
@@ -97,16 +90,17 @@ def render_run(run_folder, out=None, fps: int = 30, magnification: float = 20.0,
 
     times = np.arange(0.0, t[-1] + 1e-12, 1.0 / fps)
     drift = np.diff(np.column_stack([np.zeros(len(t)), u[:, :n]]), axis=1)
-    x_table = (_table_displacement(t, a_table) if table == "integrated"
-               else np.zeros(len(t)))
-
-    writer, frames_dir = _writer(folder, out, fps)
+    x_table = (integrate_from_rest(a_table, cfg.integration.dt_s)[1]
+               if table == "integrated" else np.zeros(len(t)))
+    target = Path(out) if out else folder / "render.mp4"
     info = (f"magnification of story drifts: {magnification:g}x; stroke: 1x (true scale); "
             f"table: {table}; floors drawn: 1..{n} (experimental only); "
             f"{len(times)} frames at {fps} fps")
     print(f"sstt render: {info}")
-    with mujoco.Renderer(model, height=height, width=width) as renderer:
-        for k, tk in enumerate(times):
+    with files.atomic_path(target) as tmp, \
+            mujoco.Renderer(model, height=height, width=width) as renderer:
+        writer = _Mp4Writer(tmp, fps)
+        for tk in times:
             for j, adr in enumerate(q_story):
                 data.qpos[adr] = magnification * np.interp(tk, t, drift[:, j])
             data.qpos[q_table] = np.interp(tk, t, x_table)
@@ -114,17 +108,9 @@ def render_run(run_folder, out=None, fps: int = 30, magnification: float = 20.0,
             mujoco.mj_kinematics(model, data)
             mujoco.mj_camlight(model, data)
             renderer.update_scene(data, camera="side")
-            image = renderer.render()
-            if writer is not None:
-                writer.append_data(image)
-            else:
-                _save_png(frames_dir / f"frame_{k:05d}.png", image)
-    if writer is not None:
+            writer.append_data(renderer.render())
         writer.close()
-        target = Path(out) if out else folder / "render.mp4"
-    else:
-        target = frames_dir
-    (target.parent / "render_info.txt").write_text(info + "\n")
+    files.write_text(target.parent / "render_info.txt", info + "\n")
     return target
 
 
@@ -132,10 +118,8 @@ class _Mp4Writer:
     """MP4 through PyAV with FFmpeg's own (LGPL) ``mpeg4`` encoder."""
 
     def __init__(self, path: Path, fps: int):
-        import av
-
-        self.av, self.path, self.fps = av, path, fps
-        self.container = av.open(str(path), mode="w")
+        self.fps = fps
+        self.container = av.open(str(path), mode="w", format="mp4")
         self.stream = None
 
     def append_data(self, image: np.ndarray) -> None:
@@ -144,7 +128,7 @@ class _Mp4Writer:
             self.stream.height, self.stream.width = image.shape[:2]
             self.stream.pix_fmt = "yuv420p"
             self.stream.bit_rate = 4_000_000
-        frame = self.av.VideoFrame.from_ndarray(np.ascontiguousarray(image), format="rgb24")
+        frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(image), format="rgb24")
         for packet in self.stream.encode(frame):
             self.container.mux(packet)
 
@@ -153,26 +137,3 @@ class _Mp4Writer:
             for packet in self.stream.encode():
                 self.container.mux(packet)
         self.container.close()
-
-
-def _writer(folder: Path, out, fps: int):
-    """An MP4 writer (PyAV), or ``None`` and a frames folder when PyAV is missing."""
-    try:
-        import av  # noqa: F401
-    except ImportError:
-        frames = Path(out) if out else folder / "frames"
-        frames.mkdir(parents=True, exist_ok=True)
-        return None, frames
-    path = Path(out) if out else folder / "render.mp4"
-    return _Mp4Writer(path, fps), None
-
-
-def _save_png(path: Path, image: np.ndarray) -> None:
-    try:
-        from PIL import Image
-
-        Image.fromarray(image).save(path)
-    except ImportError:
-        import matplotlib.image
-
-        matplotlib.image.imsave(path, image)

@@ -28,7 +28,10 @@ import json
 from pathlib import Path
 
 import numpy as np
-import scipy.integrate
+
+from sstt_mj.config import RunConfig
+from sstt_mj.motion.records import integrate_from_rest
+from sstt_mj.outputs import files
 
 SCENE_RATE_HZ = 50.0
 """Rate of the 3D poses in the recording (the scalar series keep the structural rate)."""
@@ -77,11 +80,6 @@ def _primitive(rr, gtype: int, size, rgba):
     return None
 
 
-def _displacement(accel: np.ndarray, t: np.ndarray) -> np.ndarray:
-    vel = scipy.integrate.cumulative_trapezoid(accel, t, initial=0.0)
-    return scipy.integrate.cumulative_trapezoid(vel, t, initial=0.0)
-
-
 def write_recording(cfg, h: dict, summary: dict, path, magnification: float =
                     DEFAULT_MAGNIFICATION, scene_rate_hz: float = SCENE_RATE_HZ) -> Path:
     """Write ``path`` (an .rrd) for a run.
@@ -105,13 +103,22 @@ def write_recording(cfg, h: dict, summary: dict, path, magnification: float =
     building = building_from(cfg)
     geo = _geometry(build_model(cfg, building))
     t = h["t"]
+    every = max(1, int(round(1.0 / (scene_rate_hz * float(t[1] - t[0])))))
+
+    with files.atomic_path(path) as tmp:
+        _log(rr, rrb, tmp, cfg, h, summary, geo, magnification, every)
+    return path
+
+
+def _log(rr, rrb, path: Path, cfg, h: dict, summary: dict, geo: dict, magnification: float,
+         every: int) -> None:
+    """Log the whole run into a new recording saved at ``path``."""
+    t = h["t"]
     dt = float(t[1] - t[0])
-    every = max(1, int(round(1.0 / (scene_rate_hz * dt))))
     ts = t[::every]
     i = cfg.structure.split_floor
-    table_x = _displacement(h["table_accel"], t)
+    table_x = integrate_from_rest(h["table_accel"], cfg.integration.dt_s)[1]
     u = h["u"]
-
     rec = rr.RecordingStream("sstt_mj")
     blueprint = _blueprint(rrb, magnification, float(t[-1]))
     rec.save(str(path), default_blueprint=blueprint)
@@ -191,7 +198,6 @@ def write_recording(cfg, h: dict, summary: dict, path, magnification: float =
                          columns=rr.Scalars.columns(scalars=np.asarray(values, float)))
     rec.flush()
     rec.disconnect()
-    return path
 
 
 _STYLE = {  # series name -> (colour, line width)
@@ -201,10 +207,6 @@ _STYLE = {  # series name -> (colour, line width)
     "limit_plus_mm": ([220, 30, 30], 1.0), "limit_minus_mm": ([220, 30, 30], 1.0),
     "ground_accel": ([40, 40, 40], 1.5), "table_accel": ([230, 120, 20], 1.2),
 }
-
-SERIES_COUNT = 17
-"""Number of scalar series :func:`write_recording` logs (checked by the tests)."""
-
 
 def _blueprint(rrb, magnification, duration_s):
     everything = rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.infinite(),
@@ -253,14 +255,10 @@ def _info(cfg, summary, magnification, scene_dt):
 
 def write_run_recording(folder, magnification: float = DEFAULT_MAGNIFICATION) -> Path:
     """(Re)write ``recording.rrd`` of an existing run folder from its saved files."""
-    from sstt_mj.config import RunConfig
-    from sstt_mj.outputs.run_folder import load_histories
-
     folder = Path(folder)
-    cfg = RunConfig.load(folder / "config.toml")
-    summary = json.loads((folder / "summary.json").read_text())
-    return write_recording(cfg, load_histories(folder), summary, folder / "recording.rrd",
-                           magnification)
+    cfg = RunConfig.load(folder / files.CONFIG)
+    return write_recording(cfg, files.load_histories(folder), files.load_summary(folder),
+                           folder / files.RECORDING, magnification)
 
 
 def describe(path) -> str:

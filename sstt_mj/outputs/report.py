@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from sstt_mj.outputs import files
+from sstt_mj.outputs.summary import summary_table
+
 COMPATIBILITY_WARN_PERCENT = 5.0
 """A compatibility error above this (Eqn 4.1-style, %) is flagged in the report."""
 
@@ -82,8 +85,7 @@ def describe_config(cfg) -> str:
 
 
 def write_report(cfg, summary: dict, folder) -> Path:
-    from sstt_mj.outputs.run_folder import summary_table
-
+    """Write ``report.md`` into ``folder``; it links the figures that are there."""
     folder = Path(folder)
     lines = ["# sstt_mj run report", "", describe_config(cfg), ""]
     warn = warnings(cfg, summary)
@@ -99,10 +101,8 @@ def write_report(cfg, summary: dict, folder) -> Path:
     for name, caption in FIGURES:
         if (folder / name).exists():
             lines += [f"### {caption}", "", f"![{caption}]({name})", ""]
-    if (folder / "recording.rrd").exists():
+    if (folder / files.RECORDING).exists():
         lines += ["Replay in 3D: `sstt replay " + str(folder) + "`.", ""]
     lines += ["Files: `config.toml` (re-run with `sstt run --config`), `histories.npz` "
               "(every time history, SI units), `summary.json`.", ""]
-    path = folder / "report.md"
-    path.write_text("\n".join(lines))
-    return path
+    return files.write_text(folder / files.REPORT, "\n".join(lines))
