@@ -2,9 +2,10 @@
   Virtual rig of the substructure shake table test (Stehman & Nakata), paper case:
   shake table, experimental floors 1..i = 2 of a 6-floor shear building, and the
   controlled-mass system (CMS) on floor 2.  SI units (m, kg, s, N).  Every number is
-  traced in README.md beside this file.  sstt_mj.mujoco_rig.build_model edits a copy of
-  this model with MjSpec to match a run's configuration (number of floors, masses,
-  stiffness, damping, stroke, stops, timestep); this file is the default case.
+  traced in README.md beside this file.  sstt_mj.experimental.mujoco_rig.build_model edits
+  a copy of this model with MjSpec to the rig of a run (number of floors, masses,
+  stiffness, damping, stroke, stops, timestep); this file is the paper case of
+  sstt_mj/paper_case.py.
 
   Coordinates: every joint is a slide along world x.  table_x is the table displacement
   (absolute); story1, story2 are the story drifts x_j of docs/method.md (floor j relative to
@@ -91,9 +92,11 @@
   </worldbody>
 
   <actuator>
-    <!-- F on the piston joint: +F on the mass, -F on the floor (the interface force is -F) -->
+    <!-- F on the piston joint: +F on the mass, -F on the floor (the interface force
+         f_m = -F, docs/method.md) -->
     <motor name="actuator_force" joint="piston" gear="1" forcerange="-24500 24500"/>
-    <!-- table force; sstt_mj.mujoco_rig computes it every step (ideal table or servo) -->
+    <!-- table force; the rig's table drive (sstt_mj/experimental/table.py) computes it
+         every sample (ideal table or servo) -->
     <motor name="table_drive" joint="table_x" gear="1"/>
   </actuator>
 
