@@ -65,9 +65,10 @@ def parts(loop) -> list[tuple[str, float]]:
 
     rows = [("mj_step2 + mj_step1 (MuJoCo)", per_call_us(mujoco_only))]
     rig.reset()
-    rows += [("actuator.step (Eqn 3.1, clamp)", per_call_us(lambda: rig.actuator.step(0.1))),
+    rows += [("actuator.step (Eqn 3.1, clamp)",
+              per_call_us(lambda: rig.actuator.step(0.1, 0.0, 0.0))),
              ("controller.step (Eqn 3.2)", per_call_us(lambda: ctrl.step(1.0, 0.5))),
-             ("rig table force (ideal)", per_call_us(lambda: rig._ideal_table_force(1.0, 0.0))),
+             ("rig table force (ideal)", per_call_us(lambda: rig.table.force(1.0, 0.0, 0.0))),
              ("rig sensors + noise", per_call_us(rig._measure))]
     rig.reset()
     rows.append(("rig.step total (all of the above but the controller)",

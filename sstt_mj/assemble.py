@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -68,9 +69,37 @@ def physics_samples(motion: GroundMotion, dt: float, substeps: int) -> np.ndarra
     return np.ascontiguousarray(fast[: n * substeps + 1])
 
 
+def mujoco_rig_arguments(cfg: RunConfig) -> dict:
+    """The MuJoCo rig's arguments besides the building and the actuator, from ``cfg``:
+    keyword arguments of :func:`~sstt_mj.experimental.mujoco_rig.build_spec`,
+    :func:`~sstt_mj.experimental.mujoco_rig.build_model` and
+    :class:`~sstt_mj.experimental.mujoco_rig.MuJoCoRig`."""
+    from sstt_mj.experimental.mujoco_rig import MuJoCoRigOptions
+
+    it = cfg.integration
+    options = MuJoCoRigOptions(**{f.name: getattr(cfg.rig, f.name)
+                                  for f in dataclasses.fields(MuJoCoRigOptions)})
+    return {"split_floor": cfg.structure.split_floor, "cms_mass": cfg.cms.mass_kg,
+            "stroke_limit": cfg.cms.stroke_limit_m, "force_capacity": cfg.cms.force_capacity_n,
+            "timestep": it.dt_s / it.substeps, "options": options}
+
+
+def build_rig(cfg: RunConfig, building: ShearBuilding, actuator):
+    """The rig of ``cfg.rig.kind`` around ``actuator``: the numerical twin of the
+    experimental floors, or the MuJoCo rig (:func:`mujoco_rig_arguments`)."""
+    if cfg.rig.kind == "mujoco":
+        from sstt_mj.experimental.mujoco_rig import MuJoCoRig
+
+        return MuJoCoRig(building, actuator=actuator, **mujoco_rig_arguments(cfg))
+    it = cfg.integration
+    exp_sub, _ = building.split(cfg.structure.split_floor)
+    return NumericalTwin(exp_sub, actuator, it.dt_s, it.substeps, cfg.cms.mass_kg,
+                         it.gamma, it.beta)
+
+
 def build_loop(cfg: RunConfig, building: ShearBuilding) -> CouplingLoop:
     it, itf = cfg.integration, cfg.interface
-    exp_sub, comp_sub = building.split(cfg.structure.split_floor)
+    _, comp_sub = building.split(cfg.structure.split_floor)
     rate = it.substeps / it.dt_s
     delay = int(round(itf.added_delay_s * rate))
     if itf.model == "ideal":
@@ -82,13 +111,7 @@ def build_loop(cfg: RunConfig, building: ShearBuilding) -> CouplingLoop:
                                          rate, itf.discretization)
         controller = ForceController(filt, itf.command_limit_v or None,
                                      name=f"paper Eqn 3.2 ({itf.controller_reading})")
-    if cfg.rig.kind == "mujoco":
-        from sstt_mj.experimental.mujoco_rig import MuJoCoRig
-
-        rig = MuJoCoRig(cfg, building, actuator)
-    else:
-        rig = NumericalTwin(exp_sub, actuator, it.dt_s, it.substeps, cfg.cms.mass_kg,
-                            it.gamma, it.beta)
+    rig = build_rig(cfg, building, actuator)
     comp = ComputationalSubstructure(comp_sub, it.dt_s, it.gamma, it.beta)
     compensator = None
     if cfg.compensator.kind != "none":

@@ -75,7 +75,7 @@ def test_controlled_mass_tracks_a_sine_like_the_continuous_closed_loop():
     force = np.empty_like(t)
     for k, rk in enumerate(ref):
         force[k] = act.force
-        act.step(ctrl.step(rk, act.force))
+        act.step(ctrl.step(rk, act.force), 0.0, 0.0)
     tail = t > 4.0  # transients of the slowest closed-loop pole (~8 rad/s) are gone
     basis = np.column_stack([np.sin(2 * np.pi * f * t[tail]), np.cos(2 * np.pi * f * t[tail])])
     a, b = np.linalg.lstsq(basis, force[tail], rcond=None)[0]

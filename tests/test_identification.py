@@ -9,7 +9,7 @@ import pytest
 
 from controllers import identification as ident
 from sstt_mj.paper_case import CONTROL_RATE_HZ, plant_tf
-from sstt_mj.experimental.actuator import IdentifiedActuator
+from sstt_mj.experimental.actuator import IdentifiedActuator, PistonAtRest
 
 RATE = CONTROL_RATE_HZ
 
@@ -17,7 +17,7 @@ RATE = CONTROL_RATE_HZ
 @pytest.fixture(scope="module")
 def virtual_test():
     """60 s of 0.5-100 Hz white noise (1 V RMS) into the fixed-base virtual actuator."""
-    return ident.white_noise_test(IdentifiedActuator(RATE), 60.0, RATE, seed=0)
+    return ident.white_noise_test(PistonAtRest(IdentifiedActuator(RATE)), 60.0, RATE, seed=0)
 
 
 def test_virtual_rig_recovers_eqn_3_1(virtual_test):

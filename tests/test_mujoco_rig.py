@@ -17,10 +17,13 @@ from sstt_mj.experimental.actuator import IdealActuator  # noqa: E402
 from sstt_mj.config import RunConfig  # noqa: E402
 from sstt_mj.motion.synthetic import default_motion  # noqa: E402
 from sstt_mj.metrics import rms_error_percent  # noqa: E402
-from sstt_mj.experimental.mujoco_rig import MuJoCoRig, build_model, build_spec  # noqa: E402
+from sstt_mj.experimental.mujoco_rig import (MuJoCoRig, MuJoCoRigOptions,  # noqa: E402
+                                             build_model, build_spec)
+from sstt_mj.structure.building import ShearBuilding  # noqa: E402
+from sstt_mj import paper_case as paper  # noqa: E402
 from sstt_mj.structure.entire import entire_response  # noqa: E402
-from sstt_mj.assemble import (build_loop, building_from, physics_samples,  # noqa: E402
-                                prepare_motion)
+from sstt_mj.assemble import (build_loop, build_rig, building_from,  # noqa: E402
+                              mujoco_rig_arguments, physics_samples, prepare_motion)
 
 PAPER = RunConfig()
 
@@ -31,8 +34,15 @@ def assert_no_warnings(data: mujoco.MjData) -> None:
     assert not any(counts.values()), counts
 
 
+PAPER_RIG = {"cms_mass": paper.CMS_MASS_KG, "stroke_limit": paper.STROKE_LIMIT_M,
+             "force_capacity": paper.FORCE_CAPACITY_N, "timestep": paper.DT_S / paper.SUBSTEPS}
+"""The paper case's MuJoCo rig as plain arguments (besides the building and split floor)."""
+
+
 def rig_for(cfg=PAPER, actuator=None) -> MuJoCoRig:
-    return MuJoCoRig(cfg, building_from(cfg), actuator or IdealActuator())
+    """The MuJoCo rig of ``cfg`` (whatever its ``rig.kind``)."""
+    cfg = cfg.replace(rig={"kind": "mujoco"})
+    return build_rig(cfg, building_from(cfg), actuator or IdealActuator())
 
 
 # ---- the model: what build_model makes --------------------------------------------------------
@@ -40,9 +50,8 @@ def rig_for(cfg=PAPER, actuator=None) -> MuJoCoRig:
 def test_build_model_floors_and_masses(split):
     """MjSpec editing gives i nested floors of 35 kg, the 52.7 kg mass on floor i, and the
     story springs and dashpots of the backbone."""
-    cfg = PAPER.replace(structure={"split_floor": split})
-    b = building_from(cfg)
-    m = build_model(cfg, b)
+    b = ShearBuilding()
+    m = build_model(b, split, **PAPER_RIG)
     floors = [f"floor{j}" for j in range(1, split + 1)]
     assert m.nq == m.nv == split + 2
     for j, name in enumerate(floors, 1):
@@ -71,20 +80,19 @@ def test_build_model_floors_and_masses(split):
 def test_build_model_options():
     """End stops off clears the limit; the stop reduced mass is MuJoCo's own; Rayleigh
     damping adds one floor-to-table dashpot per floor."""
-    cfg = PAPER.replace(rig={"end_stops": False, "table_mass_kg": 800.0},
-                        cms={"mass_kg": 40.0, "stroke_limit_m": 0.1},
-                        integration={"substeps": 8})
-    m = build_model(cfg, building_from(cfg))
+    b = ShearBuilding()
+    m = build_model(b, 2, cms_mass=40.0, stroke_limit=0.1, force_capacity=24500.0,
+                    timestep=0.001 / 8,
+                    options=MuJoCoRigOptions(end_stops=False, table_mass_kg=800.0))
     assert not m.jnt_limited[m.joint("piston").id]
     assert m.body("table").mass[0] == 800.0 and m.body("cms_mass").mass[0] == 40.0
     assert np.allclose(m.jnt_range[m.joint("piston").id], [-0.1, 0.1])
     assert m.opt.timestep == pytest.approx(0.001 / 8)
-    m = build_model(PAPER, building_from(PAPER))
+    m = build_model(b, 2, **PAPER_RIG)
     m_eff = 52.7 * 35 / (52.7 + 35)
     assert 1 / m.dof_invweight0[m.joint("piston").dofadr[0]] == pytest.approx(m_eff, rel=1e-9)
-    ray = PAPER.replace(structure={"damping_model": "rayleigh"})
-    b = building_from(ray)
-    m = build_model(ray, b)
+    b = ShearBuilding(damping_model="rayleigh")
+    m = build_model(b, 2, **PAPER_RIG)
     assert m.ntendon == 2
     assert np.allclose(m.tendon_damping, b.mass_proportional_coefficient * 35.0)
 
@@ -92,8 +100,7 @@ def test_build_model_options():
 # ---- dynamics against the backbone ---------------------------------------------------------
 def _locked_spec(split: int, with_mass: bool) -> mujoco.MjSpec:
     """Table welded to the ground; the controlled mass welded to floor i (or removed)."""
-    cfg = PAPER.replace(structure={"split_floor": split})
-    spec = build_spec(cfg, building_from(cfg))
+    spec = build_spec(ShearBuilding(), split, **PAPER_RIG)
     spec.delete(spec.key("home"))
     for sensor in ("table_lvdt", "load_cell", "piston_lvdt"):
         spec.delete(spec.sensor(sensor))
@@ -410,8 +417,8 @@ def test_flexible_mount_model():
     from sstt_mj.experimental.mujoco_rig import CYLINDER_MASS_KG, mount_effective_mass
 
     k = 2.0e6
-    cfg = PAPER.replace(rig={"kind": "mujoco", "mount_stiffness_n_per_m": k})
-    m = build_model(cfg, building_from(cfg))
+    m = build_model(ShearBuilding(), 2, **PAPER_RIG,
+                    options=MuJoCoRigOptions(mount_stiffness_n_per_m=k))
     assert [m.joint(i).name for i in range(m.njnt)] == ["table_x", "story1", "story2",
                                                         "mount", "piston"]
     assert m.body(m.body("cms_mass").parentid[0]).name == "cylinder"

@@ -1,51 +1,33 @@
 """The MuJoCo virtual rig: shake table, experimental floors and controlled mass in MuJoCo.
 
-:func:`build_model` loads ``assets/mjcf/rig.xml`` (the paper case) and edits it with the
-MjSpec API to match a :class:`~sstt_mj.config.RunConfig`; :class:`MuJoCoRig` runs it behind
-the rig interface of :mod:`sstt_mj.experimental.twin` (the same as :class:`NumericalTwin`).
+:func:`build_spec` loads ``assets/mjcf/rig.xml`` (the paper case) and edits it with the
+MjSpec API to the given building, split floor, controlled mass, stroke, force capacity,
+timestep and :class:`MuJoCoRigOptions`; :func:`build_model` compiles it; :class:`MuJoCoRig`
+runs it behind the rig interface of :mod:`sstt_mj.experimental.interface` (the same as
+:class:`~sstt_mj.experimental.twin.NumericalTwin`). None of them reads a configuration:
+:func:`sstt_mj.assemble.build_rig` turns a ``RunConfig`` into these arguments.
 
 Integration (see ``assets/mjcf/README.md``, "Integrator")
-    Semi-implicit Euler (``integrator="Euler"`` with ``eulerdamp`` disabled) at
-    ``dt / substeps``: ``v1 = v0 + h a0``, ``q1 = q0 + h v1`` with ``a0 = M^-1 f(q0, v0, u)``.
+    Semi-implicit Euler (``integrator="Euler"`` with ``eulerdamp`` disabled) at the
+    timestep ``h``: ``v1 = v0 + h a0``, ``q1 = q0 + h v1`` with ``a0 = M^-1 f(q0, v0, u)``.
     Nothing is implicit, so ``data.qacc``, every accelerometer and the acceleration that
     actually moves the bodies, ``(v1 - v0) / h``, are one and the same number.
 
 Sampling
     A physics sample ``k -> k+1`` applies the actuator force of the end of the sample
-    (``actuator.step(command)``, as in the twin) and drives the table to ``a(t_{k+1})``.
-    After it, position sensors (LVDTs) show the state at ``t_{k+1}`` and the accelerometers
-    and the load cell show the acceleration and force of the sample that led there.
-
-Ideal table
-    Before each step the table force is solved from the equations of motion: the table's
-    acceleration is affine in its own force, ``a_t = r . (qfrc_passive - qfrc_bias
-    + qfrc_piston) + r_t F_t`` with ``r = M^-1 e_table`` (``M`` is constant for a chain of
-    parallel slides, factorised once). The piston's forces, including an end stop's
-    constraint force, act between the mass and the top floor and never reach the table
-    (``r_piston = 0``), so the result is exact: the table acceleration equals the command
-    to round-off (tested to 1e-6 relative; measured ~1e-13).
-
-Servo table
-    A platen of ``rig.table_mass_kg`` driven by a displacement loop tuned for the rigid
-    moving mass ``m_c`` (platen + floors + controlled mass)::
-
-        F_t = m_c [omega^2 (x_g - x_t,measured) - 2 zeta omega v_t]
-
-    which on a rigid payload is the second-order closed loop
-    ``x_t / x_g = omega^2 / (s^2 + 2 zeta omega s + omega^2)`` with ``omega = 2 pi
-    servo_bandwidth_hz`` and ``zeta = servo_damping_ratio`` (for zeta = 1/sqrt(2) the
-    -3 dB bandwidth is ``servo_bandwidth_hz``). ``x_g`` is the ground displacement
-    integrated in the rig from the commanded acceleration (same Euler rule, so it is the
-    ideal table's trajectory). The flexible specimen pushes back on the platen
-    (control-structure interaction); the table acceleration then differs from the ground
-    motion and the experimental acceleration compatibility error becomes visible.
+    (``actuator.step(command, stroke, stroke_rate)`` with the piston joint's position and
+    velocity at ``t_k``, as in the twin) and drives the table to ``a(t_{k+1})`` through
+    the table drive (:mod:`sstt_mj.experimental.table`: ideal or servo). After it, position
+    sensors (LVDTs) show the state at ``t_{k+1}`` and the accelerometers and the load cell
+    show the acceleration and force of the sample that led there.
 
 Sign of the interface force (docs/method.md, :mod:`sstt_mj.experimental.actuator`)
     ``actuator.force`` is ``f_m``, the force on the separation floor; the motor
     ``actuator_force`` on joint ``piston`` gets ``F = -f_m``, which pushes the mass with
     ``+F`` and the floor with ``-F = f_m``. The load cell reports ``-F`` (= ``f_m``).
 
-Plant mismatches (``[rig]``; all 0 by default, and then the model is exactly the rigid one)
+Plant mismatches (:class:`MuJoCoRigOptions`; all 0 by default, and then the model is
+exactly the rigid one)
     ``mount_stiffness_n_per_m > 0``: the cylinder (``CYLINDER_MASS_KG`` of floor i's mass)
     sits on a slide joint ``mount`` on floor i (spring ``k``, dashpot ``2 zeta sqrt(k
     m_eff)``, ``m_eff`` = reduced mass of cylinder and slab, :func:`mount_effective_mass`)
@@ -62,12 +44,14 @@ Plant mismatches (``[rig]``; all 0 by default, and then the model is exactly the
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
 from sstt_mj.experimental.assets import mjcf_dir
 from sstt_mj.experimental.interface import RigSample
+from sstt_mj.experimental.table import TABLE_DRIVES, IdealTable, ServoTable
 from sstt_mj.structure.building import ShearBuilding
 
 RIG_XML = "rig.xml"
@@ -99,6 +83,65 @@ def mount_effective_mass(floor_mass: float, cylinder_mass: float = CYLINDER_MASS
     return cylinder_mass * slab / (cylinder_mass + slab)
 
 
+LOAD_CELL_POSITIONS = ("piston", "mount")
+
+
+@dataclass(frozen=True)
+class MuJoCoRigOptions:
+    """How the MuJoCo rig is built beyond the physics of the test (the ``[rig]`` keys of
+    the same names; the defaults are those of ``RigConfig``).
+
+    Attributes
+    ----------
+    table : {"ideal", "servo"}
+        The table drive (:mod:`sstt_mj.experimental.table`).
+    table_mass_kg : float
+        The platen's mass [kg].
+    servo_bandwidth_hz, servo_damping_ratio : float
+        The servo table's closed loop [Hz, -].
+    end_stops : bool
+        The piston's travel limited at +-stroke limit by stops.
+    stop_stiffness_n_per_m, stop_damping_ratio : float
+        An end stop's contact [N/m, -] (:func:`stop_solref`).
+    mount_stiffness_n_per_m, mount_damping_ratio : float
+        The actuator's mount on floor i [N/m, -]; stiffness 0 for a rigid mount.
+    load_cell : {"piston", "mount"}
+        In line with the piston rod, or between the flexible mount and floor i.
+    piston_friction_n : float
+        Coulomb friction of the piston's seals [N]; 0 for none.
+    noise_seed : int
+        Seed of the sensor noise (restarted at every :meth:`MuJoCoRig.reset`).
+    accel_noise_rms_m_s2, force_noise_rms_n, displacement_noise_rms_m : float
+        RMS of the white noise on the accelerometers, the load cell and the LVDTs.
+    """
+
+    table: str = "ideal"
+    table_mass_kg: float = 500.0
+    servo_bandwidth_hz: float = 10.0
+    servo_damping_ratio: float = 0.7
+    end_stops: bool = True
+    stop_stiffness_n_per_m: float = 5.0e7
+    stop_damping_ratio: float = 0.2
+    mount_stiffness_n_per_m: float = 0.0
+    mount_damping_ratio: float = 0.02
+    load_cell: str = "piston"
+    piston_friction_n: float = 0.0
+    noise_seed: int = 0
+    accel_noise_rms_m_s2: float = 0.0
+    force_noise_rms_n: float = 0.0
+    displacement_noise_rms_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.table not in TABLE_DRIVES:
+            raise ValueError(f"table must be one of {TABLE_DRIVES}, got {self.table!r}")
+        if self.load_cell not in LOAD_CELL_POSITIONS:
+            raise ValueError(f"load_cell must be one of {LOAD_CELL_POSITIONS}, "
+                             f"got {self.load_cell!r}")
+        if self.load_cell == "mount" and not self.mount_stiffness_n_per_m > 0:
+            raise ValueError("load_cell 'mount' needs a flexible mount "
+                             "(mount_stiffness_n_per_m > 0)")
+
+
 # ---- the model ----------------------------------------------------------------------------
 def stop_solref(stiffness: float, damping_ratio: float, effective_mass: float):
     """Direct-mode ``solref`` ``(-K / m_eff, -2 zeta sqrt(K / m_eff))`` of an end stop.
@@ -118,11 +161,14 @@ def stop_solref(stiffness: float, damping_ratio: float, effective_mass: float):
     return [-w2, -2.0 * damping_ratio * np.sqrt(w2)]
 
 
-def build_spec(cfg, building: ShearBuilding) -> mujoco.MjSpec:
-    """``rig.xml`` edited with MjSpec to match ``cfg`` and ``building`` (not compiled)."""
-    n = int(cfg.structure.split_floor)
-    if not 1 <= n < building.floors:
-        raise ValueError(f"split floor must be in 1..{building.floors - 1}, got {n}")
+def build_spec(building: ShearBuilding, split_floor: int, *, cms_mass: float,
+               stroke_limit: float, force_capacity: float, timestep: float,
+               options: MuJoCoRigOptions = MuJoCoRigOptions()) -> mujoco.MjSpec:
+    """``rig.xml`` edited with MjSpec to the rig described (not compiled).
+
+    Parameters: those of :func:`build_model`.
+    """
+    n = building.split(split_floor)[0].ndof  # ShearBuilding.split checks the split floor
     spec = mujoco.MjSpec.from_file(str(mjcf_dir() / RIG_XML))
     n_xml = len([b for b in spec.bodies if re.fullmatch(r"floor\d+", b.name)])
     for j in range(n_xml + 1, n + 1):
@@ -134,10 +180,10 @@ def build_spec(cfg, building: ShearBuilding) -> mujoco.MjSpec:
             spec.delete(spec.body(f"floor{j}"))
 
     # masses [kg]: the slab carries the whole floor mass (columns, cylinder are massless)
-    spec.geom("platen").mass = cfg.rig.table_mass_kg
+    spec.geom("platen").mass = options.table_mass_kg
     for j in range(1, n + 1):
         spec.geom(f"floor{j}_slab").mass = building.floor_mass
-    spec.geom("cms_block").mass = cfg.cms.mass_kg
+    spec.geom("cms_block").mass = cms_mass
 
     # stories: spring and dashpot of each story on its drift joint
     for j in range(1, n + 1):
@@ -148,49 +194,47 @@ def build_spec(cfg, building: ShearBuilding) -> mujoco.MjSpec:
         _add_rayleigh_dashpots(spec, n, building)
 
     # the controlled mass: stroke, stops, force capacity
+    o = options
     piston = spec.joint("piston")
-    stroke = cfg.cms.stroke_limit_m
-    piston.range = [-stroke, stroke]
-    piston.limited = (mujoco.mjtLimited.mjLIMITED_TRUE if cfg.rig.end_stops
+    piston.range = [-stroke_limit, stroke_limit]
+    piston.limited = (mujoco.mjtLimited.mjLIMITED_TRUE if o.end_stops
                       else mujoco.mjtLimited.mjLIMITED_FALSE)
-    m_eff = 1.0 / (1.0 / cfg.cms.mass_kg + 1.0 / building.floor_mass)
-    piston.solref_limit = stop_solref(cfg.rig.stop_stiffness_n_per_m,
-                                      cfg.rig.stop_damping_ratio, m_eff)
+    m_eff = 1.0 / (1.0 / cms_mass + 1.0 / building.floor_mass)
+    piston.solref_limit = stop_solref(o.stop_stiffness_n_per_m, o.stop_damping_ratio, m_eff)
     d = STOP_IMPEDANCE
     piston.solimp_limit = [d, d, 0.001, 0.5, 2.0]
-    if cfg.rig.mount_stiffness_n_per_m > 0:
-        _add_mount(spec, n, building, cfg)
+    mount = o.mount_stiffness_n_per_m > 0
+    if mount:
+        _add_mount(spec, n, building, o.mount_stiffness_n_per_m, o.mount_damping_ratio)
         piston = spec.joint("piston")  # re-parenting made a new joint
         # the stop is then between the mass and the cylinder on its mount
-        m_eff = 1.0 / (1.0 / cfg.cms.mass_kg + 1.0 / CYLINDER_MASS_KG)
-        piston.solref_limit = stop_solref(cfg.rig.stop_stiffness_n_per_m,
-                                          cfg.rig.stop_damping_ratio, m_eff)
-    if cfg.rig.piston_friction_n > 0:
-        piston.frictionloss = cfg.rig.piston_friction_n
-        piston.solref_friction = [FRICTION_SOLREF_TIMECONST_STEPS * cfg.integration.dt_s
-                                  / cfg.integration.substeps, 1.0]
+        m_eff = 1.0 / (1.0 / cms_mass + 1.0 / CYLINDER_MASS_KG)
+        piston.solref_limit = stop_solref(o.stop_stiffness_n_per_m, o.stop_damping_ratio,
+                                          m_eff)
+    if o.piston_friction_n > 0:
+        piston.frictionloss = o.piston_friction_n
+        piston.solref_friction = [FRICTION_SOLREF_TIMECONST_STEPS * timestep, 1.0]
         piston.solimp_friction = [FRICTION_SOLIMP, FRICTION_SOLIMP, 0.001, 0.5, 2.0]
-    cap = cfg.cms.force_capacity_n
     act = spec.actuator("actuator_force")
     act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
-    act.forcerange = [-cap, cap]
+    act.forcerange = [-force_capacity, force_capacity]
 
-    spec.option.timestep = cfg.integration.dt_s / cfg.integration.substeps
-    mount = cfg.rig.mount_stiffness_n_per_m > 0
+    spec.option.timestep = timestep
     spec.key("home").qpos = [0.0] * (n + 2 + mount)  # table_x, story1..n, [mount], piston
     return spec
 
 
-def _add_mount(spec: mujoco.MjSpec, n: int, building: ShearBuilding, cfg) -> None:
-    """The cylinder on a slide ``mount`` on floor n, with mass; the mass on the cylinder."""
-    k = cfg.rig.mount_stiffness_n_per_m
+def _add_mount(spec: mujoco.MjSpec, n: int, building: ShearBuilding, k: float,
+               damping_ratio: float) -> None:
+    """The cylinder on a slide ``mount`` (stiffness ``k`` [N/m]) on floor n, with mass; the
+    controlled mass on the cylinder."""
     m_eff = mount_effective_mass(building.floor_mass)
     if not building.floor_mass > CYLINDER_MASS_KG:
         raise ValueError(f"a flexible mount needs floor mass > {CYLINDER_MASS_KG} kg")
     cyl = spec.body("cylinder")
     joint = cyl.add_joint(name="mount", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0])
     joint.stiffness = [k, 0.0, 0.0]
-    joint.damping = [2.0 * cfg.rig.mount_damping_ratio * np.sqrt(k * m_eff), 0.0, 0.0]
+    joint.damping = [2.0 * damping_ratio * np.sqrt(k * m_eff), 0.0, 0.0]
     spec.geom("cylinder_barrel").mass = CYLINDER_MASS_KG
     spec.geom(f"floor{n}_slab").mass = building.floor_mass - CYLINDER_MASS_KG
     offset = np.asarray(spec.body("cms_mass").pos) - np.asarray(cyl.pos)
@@ -198,21 +242,34 @@ def _add_mount(spec: mujoco.MjSpec, n: int, building: ShearBuilding, cfg) -> Non
     spec.body("cms_mass").pos = offset
 
 
-def build_model(cfg, building: ShearBuilding) -> mujoco.MjModel:
-    """The compiled MuJoCo model of the rig for a run configuration.
+def build_model(building: ShearBuilding, split_floor: int, *, cms_mass: float,
+                stroke_limit: float, force_capacity: float, timestep: float,
+                options: MuJoCoRigOptions = MuJoCoRigOptions()) -> mujoco.MjModel:
+    """The compiled MuJoCo model of the rig.
 
     Parameters
     ----------
-    cfg : RunConfig
-        Uses ``structure.split_floor`` (floors on the table), ``cms`` (mass, stroke, force
-        capacity), ``rig`` (table mass, end stops) and ``integration`` (timestep
-        ``dt_s / substeps``).
     building : ShearBuilding
         Floor mass, story stiffness and damping. Rayleigh damping's mass-proportional
         part becomes a dashpot from every floor to the table (a fixed tendon), the
         experimental part of ``a0 M`` exactly as the twin has it.
+    split_floor : int
+        The separation floor ``i``: floors ``1..i`` stand on the table (checked by
+        :meth:`ShearBuilding.split`).
+    cms_mass : float
+        Controlled mass ``m_a`` [kg].
+    stroke_limit : float
+        The piston's travel either side of mid-stroke [m] (where the end stops are).
+    force_capacity : float
+        The actuator motor's force range +-``force_capacity`` [N].
+    timestep : float
+        The physics sample ``h`` [s] (the structural step over the substeps).
+    options : MuJoCoRigOptions
+        Table, end stops, mount, friction (the sensor fields are the rig's, not the model's).
     """
-    return build_spec(cfg, building).compile()
+    return build_spec(building, split_floor, cms_mass=cms_mass, stroke_limit=stroke_limit,
+                      force_capacity=force_capacity, timestep=timestep,
+                      options=options).compile()
 
 
 def _add_floor(spec: mujoco.MjSpec, j: int, like: mujoco.MjsBody) -> mujoco.MjsBody:
@@ -285,10 +342,11 @@ class MuJoCoRig:
 
     Parameters
     ----------
-    cfg : RunConfig
-    building : ShearBuilding
-    actuator : IdealActuator or IdentifiedActuator
-        Turns the valve command into the interface force ``f_m`` [N] (clamped).
+    building, split_floor, cms_mass, stroke_limit, force_capacity, timestep, options
+        The rig, as for :func:`build_model`.
+    actuator : Actuator
+        Turns the valve command and the piston's motion into the interface force ``f_m``
+        [N] (:mod:`sstt_mj.experimental.actuator`).
 
     Attributes
     ----------
@@ -303,18 +361,21 @@ class MuJoCoRig:
 
     name = "mujoco"
 
-    def __init__(self, cfg, building: ShearBuilding, actuator):
-        self.cfg, self.actuator = cfg, actuator
-        self.model = m = build_model(cfg, building)
+    def __init__(self, building: ShearBuilding, split_floor: int, actuator, *,
+                 cms_mass: float, stroke_limit: float, force_capacity: float,
+                 timestep: float, options: MuJoCoRigOptions = MuJoCoRigOptions()):
+        self.actuator, self.options = actuator, options
+        self.model = m = build_model(building, split_floor, cms_mass=cms_mass,
+                                     stroke_limit=stroke_limit, force_capacity=force_capacity,
+                                     timestep=timestep, options=options)
         self.data = d = mujoco.MjData(m)
-        self.n_floors = n = int(cfg.structure.split_floor)
-        self.cms_mass = float(cfg.cms.mass_kg)
+        self.n_floors = n = int(split_floor)
+        self.cms_mass = float(cms_mass)
         self.h = float(m.opt.timestep)
         self.physics_rate_hz = 1.0 / self.h
-        self.table_mode = cfg.rig.table
-        self._ideal = self.table_mode == "ideal"
-        self._stops = bool(cfg.rig.end_stops)
-        self._stroke = float(cfg.cms.stroke_limit_m)
+        self.table_mode = options.table
+        self._stops = bool(options.end_stops)
+        self._stroke = float(stroke_limit)
 
         # addresses, by name
         jt, jp = m.joint("table_x"), m.joint("piston")
@@ -325,9 +386,10 @@ class MuJoCoRig:
         if q0 != list(range(q0[0], q0[0] + n)) or v0 != list(range(v0[0], v0[0] + n)):
             raise RuntimeError("story joints are not consecutive in qpos/qvel")
         # plant mismatches: the mount's dof (or None), the piston's seal friction
-        self._vm = int(m.joint("mount").dofadr[0]) if cfg.rig.mount_stiffness_n_per_m > 0 \
+        self._vm = int(m.joint("mount").dofadr[0]) if options.mount_stiffness_n_per_m > 0 \
             else None
-        self._friction = float(cfg.rig.piston_friction_n) > 0
+        self._friction = float(options.piston_friction_n) > 0
+        self._cell_at_mount = options.load_cell == "mount"
         self._seal = 0.0
         self._u_force = m.actuator("actuator_force").id
         self._u_table = m.actuator("table_drive").id
@@ -341,31 +403,26 @@ class MuJoCoRig:
         # views into MjData (valid for the life of self.data)
         self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
         self._sd = d.sensordata
-        self._passive, self._bias = d.qfrc_passive, d.qfrc_bias
+        self._passive = d.qfrc_passive
         self._constraint = d.qfrc_constraint
         self._story_q = d.qpos[q0[0]:q0[0] + n]
         self._story_v = d.qvel[v0[0]:v0[0] + n]
         self._sum_below = np.tril(np.ones((n, n)))
 
-        # the table drive: r = M^-1 e_table (M is constant for parallel slides)
+        # the table drive, from the mass matrix (constant for parallel slides)
         mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
         mujoco.mj_forward(m, d)
         M = np.zeros((m.nv, m.nv))
         mujoco.mj_fullM(m, d, M)
-        e = np.zeros(m.nv)
-        e[self._vt] = 1.0
-        self._r = np.linalg.solve(M, e)
-        self._r_table, self._r_piston = float(self._r[self._vt]), float(self._r[self._vp])
-        # r is sparse (the table and the first story only): keep the nonzero entries
-        self._r_nz = [(int(k), float(self._r[k])) for k in np.flatnonzero(self._r)
-                      if k != self._vp]
-        self.moving_mass = float(M[self._vt, self._vt])
-        w = 2 * np.pi * cfg.rig.servo_bandwidth_hz
-        self._servo_kp = self.moving_mass * w * w
-        self._servo_kd = self.moving_mass * 2 * cfg.rig.servo_damping_ratio * w
+        if options.table == "ideal":
+            self.table = IdealTable(M, self._vt, self._vp, d.qfrc_passive, d.qfrc_bias)
+        else:
+            self.table = ServoTable(M[self._vt, self._vt], options.servo_bandwidth_hz,
+                                    options.servo_damping_ratio, self.h, d.qvel, self._vt)
+        self._table_force = self.table.force
 
         # sensor noise: [table accel, floor accels..., load cell, piston LVDT, table LVDT]
-        r = cfg.rig
+        r = options
         self._sigma = np.array([r.accel_noise_rms_m_s2] * (n + 1)
                                + [r.force_noise_rms_n] + [r.displacement_noise_rms_m] * 2)
         self._noisy = bool(np.any(self._sigma > 0))
@@ -382,16 +439,15 @@ class MuJoCoRig:
         m, d = self.model, self.data
         mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
         self.actuator.reset()
-        self._rng = np.random.default_rng(self.cfg.rig.noise_seed)
-        self._xg = self._vg = 0.0
+        self._rng = np.random.default_rng(self.options.noise_seed)
         self._events: list[dict] = []
         self._open = None
         self._steps, self._sampled_at = 0, -1
         self._seal = self._slab = 0.0
-        self._cell_at_mount = self.cfg.rig.load_cell == "mount"
         mujoco.mj_forward(m, d)
-        if self.table_mode == "ideal":
-            self._ctrl[self._u_table] = self._ideal_table_force(float(a_g0), 0.0)
+        force0 = self.table.reset(float(a_g0))
+        if force0 is not None:
+            self._ctrl[self._u_table] = force0
             mujoco.mj_forward(m, d)
         self._measure()
 
@@ -412,17 +468,10 @@ class MuJoCoRig:
 
     def step(self, command: float, table_accel: float) -> None:
         """One physics sample under valve ``command``; the table driven to ``table_accel``."""
-        f = self.actuator.step(command)
+        f = self.actuator.step(command, self._qpos[self._qp], self._qvel[self._vp])
         ctrl = self._ctrl
         ctrl[self._u_force] = -f
-        if self._ideal:
-            ctrl[self._u_table] = self._ideal_table_force(table_accel, f)
-        else:
-            h = self.h
-            self._vg += h * table_accel
-            self._xg += h * self._vg
-            ctrl[self._u_table] = (self._servo_kp * (self._xg - self._table_lvdt)
-                                   - self._servo_kd * self._qvel[self._vt])
+        ctrl[self._u_table] = self._table_force(table_accel, f, self._table_lvdt)
         if self._vm is not None:  # the mount force on the slab during this sample
             self._slab = -float(self._passive[self._vm])
         mujoco.mj_step2(self.model, self.data)
@@ -491,14 +540,6 @@ class MuJoCoRig:
                 "mujoco_warnings": self.warnings()}
 
     # ---- internals ----------------------------------------------------------------------------
-    def _ideal_table_force(self, accel: float, f: float) -> float:
-        """Table force [N] that gives the table the acceleration ``accel`` this step."""
-        passive, bias = self._passive, self._bias
-        free = -self._r_piston * f
-        for k, rk in self._r_nz:
-            free += rk * (passive[k] - bias[k])
-        return (accel - free) / self._r_table
-
     def _measure(self) -> None:
         sd, n = self._sd, self.n_floors
         if self._noisy:

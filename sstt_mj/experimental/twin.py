@@ -23,19 +23,25 @@ class NumericalTwin:
     rate, ``substeps`` samples per structural step, and the floors take the force of the
     end of the step. The controlled mass is not a degree of freedom of the floors' model:
     its stroke is integrated from its absolute acceleration ``-f_m / m_a`` minus floor i's
-    absolute acceleration (trapezoidal rule, exact for the piecewise-linear samples).
+    absolute acceleration (trapezoidal rule, exact for the piecewise-linear samples) once
+    per structural step; the actuator is stepped with the stroke and stroke rate of the
+    start of the structural step.
 
     Parameters
     ----------
     sub : LinearSubstructure
         The experimental floors (from :meth:`ShearBuilding.split`).
-    actuator : IdealActuator or IdentifiedActuator
+    actuator : Actuator
+        Turns the valve command and the piston's motion into the interface force ``f_m``
+        [N] (:mod:`sstt_mj.experimental.actuator`).
     dt : float
         Structural step [s].
     substeps : int
         Physics samples per structural step (4 for 4 kHz at 1 ms).
     cms_mass : float
         Controlled mass [kg].
+    gamma, beta : float
+        Newmark's parameters (the paper's: 1/2, 1/6, linear acceleration).
     """
 
     name = "twin"
@@ -73,7 +79,7 @@ class NumericalTwin:
         return self.actuator.force
 
     def step(self, command: float, table_accel: float) -> None:
-        force = self.actuator.step(command)
+        force = self.actuator.step(command, self.stroke, self.stroke_rate)
         self._count += 1
         if self._count == self.substeps:
             self._structural_step(force, table_accel)

@@ -195,7 +195,7 @@ def _loop_without_rig(ctrl, actuator, r) -> np.ndarray:
     actuator.reset()
     f = np.zeros(len(r))
     for k in range(len(r) - 1):
-        f[k + 1] = actuator.step(ctrl.step(r[k], f[k]))
+        f[k + 1] = actuator.step(ctrl.step(r[k], f[k]), 0.0, 0.0)  # no rig: piston at rest
     return f
 
 

@@ -9,16 +9,15 @@ actuator model alone, or the MuJoCo rig with its table at rest.
 from __future__ import annotations
 
 from controllers.identification import IdentificationError
-from sstt_mj.assemble import building_from
+from sstt_mj.assemble import build_rig, building_from
 from sstt_mj.config import RunConfig
-from sstt_mj.experimental.actuator import IdentifiedActuator
-from sstt_mj.experimental.mujoco_rig import MuJoCoRig
+from sstt_mj.experimental.actuator import IdentifiedActuator, PistonAtRest
 from sstt_mj.paper_case import CONTROL_RATE_HZ
 
 
-def virtual_actuator(rate_hz: float) -> IdentifiedActuator:
+def virtual_actuator(rate_hz: float) -> PistonAtRest:
     """Eqn 3.1 alone at ``rate_hz``: the fixed-base actuator of the paper's identification."""
-    return IdentifiedActuator(rate_hz)
+    return PistonAtRest(IdentifiedActuator(rate_hz))
 
 
 class MuJoCoRigPlant:
@@ -49,4 +48,4 @@ def mujoco_rig_plant(config=None, rate_hz: float = CONTROL_RATE_HZ) -> MuJoCoRig
         raise IdentificationError(f"the rig runs at {phys:g} Hz, not --rate {rate_hz:g}")
     delay = int(round(cfg.interface.added_delay_s * phys))
     act = IdentifiedActuator(phys, cfg.cms.force_capacity_n, delay_samples=delay)
-    return MuJoCoRigPlant(MuJoCoRig(cfg, building_from(cfg), act))
+    return MuJoCoRigPlant(build_rig(cfg, building_from(cfg), act))

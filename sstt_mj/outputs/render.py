@@ -33,7 +33,7 @@ import av  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from sstt_mj.assemble import building_from  # noqa: E402
+from sstt_mj.assemble import building_from, mujoco_rig_arguments  # noqa: E402
 from sstt_mj.config import RunConfig  # noqa: E402
 from sstt_mj.experimental.assets import mjcf_dir  # noqa: E402
 from sstt_mj.experimental.mujoco_rig import build_spec  # noqa: E402
@@ -45,7 +45,7 @@ _PREFIX = "rig/"
 
 def scene_model(cfg: RunConfig) -> mujoco.MjModel:
     """``scene.xml`` with its rig replaced by the run's (MjSpec attach, names ``rig/...``)."""
-    rig = build_spec(cfg, building_from(cfg))
+    rig = build_spec(building_from(cfg), **mujoco_rig_arguments(cfg))
     rig.delete(rig.key("home"))
     scene = mujoco.MjSpec.from_file(str(mjcf_dir() / "scene.xml"))
     scene.delete(scene.key("home"))

@@ -97,11 +97,11 @@ def write_recording(cfg, h: dict, summary: dict, path, magnification: float =
     import rerun.blueprint as rrb
 
     from sstt_mj.experimental.mujoco_rig import build_model
-    from sstt_mj.assemble import building_from
+    from sstt_mj.assemble import building_from, mujoco_rig_arguments
 
     path = Path(path)
     building = building_from(cfg)
-    geo = _geometry(build_model(cfg, building))
+    geo = _geometry(build_model(building, **mujoco_rig_arguments(cfg)))
     t = h["t"]
     every = max(1, int(round(1.0 / (scene_rate_hz * float(t[1] - t[0])))))
 
