@@ -12,12 +12,14 @@
   - ``J2``: normalised RMS tracking error ``sqrt(sum (f - r)^2 / sum r^2)`` [%];
   - ``J3``: peak tracking error ``max|f - r| / max|r|`` [%].
 
-* The three compatibility conditions of docs/method.md, each as an Eqn 4.1-style error [%]
-  (RMS of the difference over the peak of the target):
+* The three compatibility conditions of ``docs/method.md`` ("Compatibility conditions"),
+  each as an Eqn 4.1-style error [%] (RMS of the difference over the peak of the target):
 
   1. experimental acceleration: table acceleration vs ground acceleration;
-  2. computational acceleration: the computational base acceleration vs the absolute
-     acceleration of floor i;
+  2. computational acceleration: the acceleration that drove the computational floors
+     (``Histories.computational_base_accel``, floor i's accelerometer as the loop fed it)
+     vs the true absolute acceleration of floor i (``Histories.separation_accel``, without
+     sensor noise): non-zero with a noisy, filtered or delayed measurement;
   3. interface force: the achieved force on floor i vs the computational base shear, both
      at the same instant (this includes the one-step lag of the method).
 

@@ -41,3 +41,26 @@ def test_eqn_4_1():
     e = np.sin(2 * np.pi * T)[:, None]
     assert rms_error_percent(e, e + 0.05)[0] == pytest.approx(5.0, rel=1e-9)
     assert compatibility_percent(e[:, 0], e[:, 0] + 0.05) == pytest.approx(5.0, rel=1e-9)
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.05])
+def test_computational_acceleration_compatibility_sees_the_accelerometer_noise(noise):
+    """Condition 2 compares what drove the computational floors (floor i's accelerometer on
+    the MuJoCo rig) with floor i's true absolute acceleration. Noise-free, the two are the
+    same number: exactly 0. With seeded white noise of RMS sigma the difference is that
+    noise, so the error is 100 sigma / peak: the RMS of 3001 Gaussian samples scatters by
+    1/sqrt(2 N) = 1.3 %, hence 5 % (4 sigma) relative."""
+    from sstt_mj.assemble import run
+    from sstt_mj.config import RunConfig
+
+    cfg = RunConfig().replace(motion={"duration_s": 3.0},
+                              rig={"kind": "mujoco", "end_stops": False,
+                                   "accel_noise_rms_m_s2": noise})
+    result = run(cfg)
+    H, got = result.histories, result.summary["compatibility_percent"]
+    if noise == 0.0:
+        assert got["computational_acceleration"] == 0.0
+        return
+    expected = 100 * noise / np.max(np.abs(H.separation_accel))
+    assert got["computational_acceleration"] == pytest.approx(expected, rel=0.05)
+    assert not np.array_equal(H.separation_accel, H.computational_base_accel)

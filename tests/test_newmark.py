@@ -3,8 +3,19 @@
 import numpy as np
 import pytest
 
-from sstt_mj.structure.newmark import (AVERAGE_ACCELERATION, LINEAR_ACCELERATION, Newmark,
-                             numerical_frequency_ratio, stability_limit)
+from sstt_mj.structure.newmark import Newmark, stability_limit
+
+LINEAR_ACCELERATION = (0.5, 1.0 / 6.0)
+AVERAGE_ACCELERATION = (0.5, 0.25)
+
+
+def numerical_frequency_ratio(omega_dt: float, beta: float) -> float:
+    """``omega_numerical / omega`` of undamped Newmark with gamma = 1/2 (closed form): the
+    amplification matrix has eigenvalues ``exp(+-i wbar dt)`` with
+    ``cos(wbar dt) = 1 - omega_dt^2 / (2 (1 + beta omega_dt^2))``."""
+    c = 1 - omega_dt**2 / (2 * (1 + beta * omega_dt**2))
+    assert abs(c) <= 1, "omega_dt beyond the stability limit"
+    return float(np.arccos(c) / omega_dt)
 
 W = 2 * np.pi * 2.5  # the paper building's first mode [rad/s]
 

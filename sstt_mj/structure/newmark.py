@@ -18,9 +18,6 @@ from __future__ import annotations
 
 import numpy as np
 
-LINEAR_ACCELERATION = (0.5, 1.0 / 6.0)
-AVERAGE_ACCELERATION = (0.5, 0.25)
-
 
 def stability_limit(gamma: float, beta: float) -> float:
     """Largest stable ``omega dt`` of undamped Newmark (``inf`` if unconditionally stable)."""
@@ -30,19 +27,6 @@ def stability_limit(gamma: float, beta: float) -> float:
     if d <= 0:
         return np.inf
     return 1.0 / np.sqrt(d)
-
-
-def numerical_frequency_ratio(omega_dt: float, beta: float) -> float:
-    """``omega_numerical / omega`` of undamped Newmark with gamma = 1/2 (closed form).
-
-    The amplification matrix has eigenvalues ``exp(+-i wbar dt)`` with
-    ``cos(wbar dt) = 1 - omega_dt^2 / (2 (1 + beta omega_dt^2))``; the period elongation
-    is the inverse of this ratio.
-    """
-    c = 1 - omega_dt**2 / (2 * (1 + beta * omega_dt**2))
-    if abs(c) > 1:
-        raise ValueError("omega_dt beyond the stability limit")
-    return float(np.arccos(c) / omega_dt)
 
 
 class Newmark:
@@ -98,18 +82,6 @@ class Newmark:
         """Advance one step with the inputs at the end of the step; returns ``[u, v, a]``."""
         self.state = self.A @ self.state + self.B @ inputs
         return self.state
-
-    @property
-    def u(self) -> np.ndarray:
-        return self.state[: self.ndof]
-
-    @property
-    def v(self) -> np.ndarray:
-        return self.state[self.ndof: 2 * self.ndof]
-
-    @property
-    def a(self) -> np.ndarray:
-        return self.state[2 * self.ndof:]
 
     def run(self, inputs: np.ndarray) -> np.ndarray:
         """Integrate a whole input history from rest; returns states, shape (N, 3 nd).
