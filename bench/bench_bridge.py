@@ -6,7 +6,7 @@ Four paced loops (absolute schedule, sleep then spin; see hardware_bridge.host.P
 * host work at 1 kHz and at 4 kHz: per cycle the computational substructure's Newmark step,
   the limit check, encoding a STEP and decoding a SAMPLE datagram (no rig, no network);
 * the in-process rig loop at 1 kHz: one structural step with its 4 force-loop samples
-  (TargetEngine.step: controller + rig physics) plus the host work, as InProcessRig runs;
+  (TargetEngine.step: controller + rig physics) plus the host work, as InProcessTarget runs;
 * the in-process rig loop at 4 kHz: one physics sample per cycle (controller + rig), the
   real-time target's own loop, paced sample by sample.
 
@@ -77,7 +77,7 @@ def main(argv=None) -> int:
         if k == 0:
             eng.reset(float(ag[0]))
         s = eng.step(n + 1, 0.0, ag[k * S + 1:(k + 1) * S + 1])
-        comp.step(s.sep_accel)
+        comp.step(s.separation_accel)
         lim.check_sample(s)
 
     rig, ctrl = eng.rig, eng.controller

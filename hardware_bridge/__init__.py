@@ -8,7 +8,8 @@ Modules
 protocol   the datagram layout (docs/protocol.md): encode, decode, counted rejections
 safety     SafetyLimits, checked before anything is sent or applied
 target     TargetEngine: the target's 4 kHz force loop around a rig (twin or MuJoCo)
-rigs       RigInterface and InProcessRig, UdpRig, NidaqmxRig (optional extra)
+links      TargetLink and InProcessTarget, UdpTarget, NidaqmxTarget (optional extra);
+           rigs is its old name (aliases for one release)
 emulator   RigEmulator: a target engine behind UDP (``sstt rig-emulator``)
 host       HostRuntime: the paced 1 kHz host loop, watchdog, safe state, e-stop
 cyclelog   the host's block-flushed cycle log

@@ -1,21 +1,25 @@
-"""The host runtime: a fixed-rate loop running the coupling loop against any rig.
+"""The host runtime: a fixed-rate loop running the coupling loop against any target.
 
 Per cycle (one structural step, 1 kHz for dt = 1 ms)::
 
     wait for t0 + n dt                         (absolute schedule; lateness recorded)
     r = R_{i+1}(t_n)                           computational base shear, one step old
     check r, its rate and the table targets    BEFORE sending (SafetyLimits)
-    rig.write(STEP n+1: r, a_table[4])         the target runs the 4 kHz force loop
-    sample = rig.read(timeout)                 separation-floor acceleration, force, ...
+    link.write(STEP n+1: r, a_table[4])        the target runs the 4 kHz force loop
+    sample = link.read(timeout)                separation-floor acceleration, force, ...
     check the sample (stroke, force, valve command, status flags)
-    R_{i+1}(t_{n+1}) = computational.step(a_gc)
+    R_{i+1}(t_{n+1}) = computational.step(a_gc), record, divergence check
     log the cycle                              (blocks of ``block_cycles`` records)
 
-Which is :class:`sstt_mj.coupling.loop.CouplingLoop` split at the network: the same arithmetic in
-the same order, so a bridged run agrees with the in-process one to the bit.
+The reference, the computational step, the record and the divergence check are those of
+the in-process coupling loop (:class:`sstt_mj.coupling.loop.StructuralSteps`), and the target
+runs its force loop (:class:`sstt_mj.coupling.force_loop.ForceLoop`): the coupling loop split
+at the network, the same arithmetic in the same order, so a bridged run agrees with the
+in-process one to the bit.
 
 Safe state: any violation, a missing sample (watchdog: none within ``sample_timeout_s``),
-the target reporting a limit or an end stop, or the end of the motion -> the reference force
+the target reporting a limit or an end stop, a diverging response (the coupling loop's
+check), or the end of the motion -> the reference force
 is ramped linearly from the last value sent to zero over ``ramp_s`` (longer if the force
 rate limit needs it; the table targets ramp to zero too), then STOP is sent. An emergency
 stop (:meth:`HostRuntime.emergency_stop`, or SIGINT while running) sends an E-STOP at once.
@@ -33,11 +37,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sstt_mj.coupling.loop import Histories, StructuralSteps, UnstableRunError
+
 from .cyclelog import CycleLog
+from .links import StepCommand, TargetLink
 from .protocol import Cmd, Status
-from .rigs import RigInterface, StepCommand
 from .safety import SafetyLimits
 
+# column names as on disk (old logs are read by them: "sep_accel" stays)
 COLUMNS = ("cycle", "t_s", "lateness_s", "work_s", "rtt_s", "state", "reference_n",
            "table_accel_m_s2", "sep_accel_m_s2", "force_n", "stroke_m", "command_v",
            "top_disp_m", "base_shear_n", "status_flags")
@@ -102,9 +109,12 @@ class HostResult:
 
     ``top_disp`` [m] top floor relative to the table, ``achieved_force`` [N] measured
     interface force, ``reference`` [N] reference held over the step that led there,
-    ``base_shear`` [N], ``stroke`` [m], ``sep_accel`` [m/s^2]; ``steps`` structural steps
-    completed; ``state`` final state name; ``message`` why it ended; ``completed`` the whole
-    motion ran; ``timing`` see :func:`timing_stats`; ``rig`` the rig's counters.
+    ``base_shear`` [N], ``stroke`` [m], ``separation_accel`` [m/s^2] (NaN after the last
+    step completed); ``steps`` structural steps completed; ``state`` final state name;
+    ``message`` why it ended; ``completed`` the whole motion ran; ``timing`` see
+    :func:`timing_stats`; ``rig`` the target link's counters; ``histories`` the coupling
+    loop's :class:`~sstt_mj.coupling.loop.Histories` of the ``steps`` completed (the fast
+    records stay zero: the force loop ran on the target).
     """
 
     t: np.ndarray
@@ -113,13 +123,14 @@ class HostResult:
     reference: np.ndarray
     base_shear: np.ndarray
     stroke: np.ndarray
-    sep_accel: np.ndarray
+    separation_accel: np.ndarray
     steps: int
     state: str
     message: str
     completed: bool
     timing: dict
     rig: dict = field(default_factory=dict)
+    histories: Histories | None = None
 
 
 class HostRuntime:
@@ -127,7 +138,8 @@ class HostRuntime:
 
     Parameters
     ----------
-    rig : RigInterface
+    rig : TargetLink
+        The link to the real-time target (which runs the force loop around the rig).
     computational : ComputationalSubstructure
     substeps : int
         Physics samples per structural step (table targets per STEP).
@@ -143,23 +155,24 @@ class HostRuntime:
     sample_timeout_s : float
         Host watchdog: a step without its sample this long ends the test [s].
     paced : bool
-        Run at 1 / dt in real time (``False``: as fast as the rig answers).
-    compensator : object or None
-        As in :class:`~sstt_mj.coupling.loop.CouplingLoop`.
+        Run at 1 / dt in real time (``False``: as fast as the target answers).
+    compensator, divergence_limit_m : as in :class:`~sstt_mj.coupling.loop.StructuralSteps`
     on_cycle : callable(int) or None
-        Called at the start of every cycle with its number (tests inject stalls).
+        Called at the start of every cycle with its number (a hook for a supervisor: a
+        rehearsal injects stalls through it).
     """
 
-    def __init__(self, rig: RigInterface, computational, substeps: int, dt: float,
+    def __init__(self, rig: TargetLink, computational, substeps: int, dt: float,
                  limits: SafetyLimits | None = None, log_path=None, block_cycles: int = 100,
                  ramp_s: float = 0.2, sample_timeout_s: float = 0.05, paced: bool = True,
-                 compensator=None, on_cycle=None):
+                 compensator=None, on_cycle=None, divergence_limit_m: float = 10.0):
         self.rig, self.comp = rig, computational
         self.substeps, self.dt = int(substeps), float(dt)
+        self.steps = StructuralSteps(computational, substeps, compensator, divergence_limit_m)
         self.limits = limits or SafetyLimits()
         self.log_path, self.block_cycles = log_path, int(block_cycles)
         self.ramp_s, self.sample_timeout_s = float(ramp_s), float(sample_timeout_s)
-        self.paced, self.compensator, self.on_cycle = paced, compensator, on_cycle
+        self.paced, self.on_cycle = paced, on_cycle
         self._estop: str | None = None
 
     def emergency_stop(self, reason: str = "emergency stop") -> None:
@@ -175,19 +188,10 @@ class HostRuntime:
         if (len(ag) - 1) % S:
             raise ValueError("ground motion length must be N * substeps + 1 samples")
         N = (len(ag) - 1) // S
-        rig, comp = self.rig, self.comp
+        rig, steps = self.rig, self.steps
         sample = rig.open(float(ag[0]), dt, S)
-        shear = comp.reset(sample.a_abs[-1])
-        nc = comp.sub.ndof
-        H = {k: np.full(N + 1, np.nan) for k in ("top_disp", "achieved_force", "reference",
-                                                 "base_shear", "stroke", "sep_accel")}
-
-        def record(i, s, r, R):
-            H["top_disp"][i] = s.u[-1] + comp.state[nc - 1]
-            H["achieved_force"][i], H["reference"][i], H["base_shear"][i] = s.force, r, R
-            H["stroke"][i], H["sep_accel"][i] = s.stroke, s.sep_accel
-
-        record(0, sample, 0.0, shear)
+        H = steps.begin(ag, dt, sample)
+        shear = H.base_shear[0]
         log = CycleLog(self.log_path, COLUMNS, self.block_cycles,
                        {"dt_s": dt, "substeps": S, "steps_planned": N}) \
             if self.log_path else None
@@ -223,8 +227,7 @@ class HostRuntime:
                 if state == RUN and done == N:
                     start_ramp(f"completed {N} steps")
                 if state == RUN:
-                    r = shear if self.compensator is None else \
-                        self.compensator.step(shear, H["achieved_force"][done])
+                    r = steps.reference(H, done)
                     table = tuple(ag[done * S + 1:(done + 1) * S + 1])
                     why = lim.check_step(r, sent_ref, table, dt)
                     if why:
@@ -255,10 +258,14 @@ class HostRuntime:
                     rtts.append(sample.rtt_s)
                     why = lim.check_sample(sample) or _status_problem(sample.status)
                     if state == RUN and not why:
-                        shear = comp.step(sample.a_abs[-1])
-                        done += 1
-                        record(done, sample, r, shear)
-                    elif state == RUN:
+                        try:
+                            steps.finish(H, done, sample, r, sample.command)
+                        except UnstableRunError as exc:
+                            why = str(exc)
+                        else:
+                            done += 1
+                            shear = H.base_shear[done]
+                    if state == RUN and why:
                         start_ramp(f"safe state: {why}")
                     if sample.status & Status.STOPPED:
                         state, target_stopped = STOPPED, True
@@ -271,9 +278,9 @@ class HostRuntime:
                     s = sample
                     log.append((cycle, cycle * dt, late, t_end - t_start,
                                 s.rtt_s if s else math.nan, state, r, table[-1],
-                                *((s.sep_accel, s.force, s.stroke, s.command) if s
+                                *((s.separation_accel, s.force, s.stroke, s.command) if s
                                   else (math.nan,) * 4),
-                                H["top_disp"][done], shear, s.status if s else -1))
+                                H.u[done, -1], shear, s.status if s else -1))
                 if state == STOPPED:
                     break
             else:
@@ -289,10 +296,20 @@ class HostRuntime:
             message = f"{message}; the target has stopped itself (valve command zero)"
         elif state == STOPPED:
             message = f"{message}; reference ramped to zero; stopped"
-        return HostResult(np.arange(N + 1) * dt, steps=done, state=STATE_NAMES[state],
-                          message=message, completed=completed,
+        done_h = H.truncated(done)
+
+        def padded(x):
+            out = np.full(N + 1, np.nan)
+            out[:done + 1] = x
+            return out
+
+        return HostResult(np.arange(N + 1) * dt, padded(done_h.u[:, -1]),
+                          padded(done_h.achieved_force), padded(done_h.reference_force),
+                          padded(done_h.base_shear), padded(done_h.stroke),
+                          padded(done_h.separation_accel), steps=done,
+                          state=STATE_NAMES[state], message=message, completed=completed,
                           timing=timing_stats(lateness, work, missed, rtts),
-                          rig=rig.status(), **H)
+                          rig=rig.status(), histories=done_h)
 
     # ---- SIGINT -> emergency stop -------------------------------------------------------------
     def _install_sigint(self):
@@ -314,13 +331,15 @@ def _status_problem(status: int) -> str | None:
     return None
 
 
-def run_config(cfg, rig: RigInterface, **kwargs) -> HostResult:
-    """The configured test (motion, computational substructure) against ``rig``."""
+def run_config(cfg, rig: TargetLink, **kwargs) -> HostResult:
+    """The configured test (motion, computational substructure) against the target behind
+    ``rig``."""
     from sstt_mj.assemble import physics_samples, prepare_motion
 
     from .target import build_parts
 
     _, _, comp, substeps, dt = build_parts(cfg, "twin")
     motion, _ = prepare_motion(cfg)
+    kwargs.setdefault("divergence_limit_m", cfg.integration.divergence_limit_m)
     host = HostRuntime(rig, comp, substeps, dt, **kwargs)
     return host.run(physics_samples(motion, dt, substeps))

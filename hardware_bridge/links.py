@@ -1,15 +1,19 @@
-"""The host's view of a rig: one interface, three implementations.
+"""The host's link to a real-time target: one interface, three implementations.
 
-``RigInterface`` is OpenFresco's *experimental control* seen from the host: once per
+``TargetLink`` is OpenFresco's *experimental control* seen from the host: once per
 structural step the host writes a :class:`StepCommand` (reference force, table targets,
-flags) and reads back a :class:`~hardware_bridge.target.Sample`. Where the 4 kHz force loop
-runs is the implementation's business:
+flags) and reads back a :class:`~hardware_bridge.target.Sample`. The target runs the 4 kHz
+force loop around the rig; where it runs is the implementation's business:
 
-* :class:`InProcessRig` - a :class:`~hardware_bridge.target.TargetEngine` in this process
+* :class:`InProcessTarget` - a :class:`~hardware_bridge.target.TargetEngine` in this process
   (the virtual lab, and the bench of what a real-time target must do);
-* :class:`UdpRig` - a remote target over the datagram protocol (``sstt rig-emulator`` or a
-  real-time target speaking ``docs/protocol.md``);
-* :class:`NidaqmxRig` - a TargetEngine whose rig is an NI-DAQmx device (optional extra).
+* :class:`UdpTarget` - a remote target over the datagram protocol (``sstt rig-emulator`` or
+  a real-time target speaking ``docs/protocol.md``);
+* :class:`NidaqmxTarget` - a TargetEngine whose rig is an NI-DAQmx device (optional extra).
+
+(The *rig* itself is the experimental substructure behind
+:class:`sstt_mj.experimental.interface.Rig`: the twin, the MuJoCo rig, or
+:class:`DaqmxExperimental` here.)
 """
 
 from __future__ import annotations
@@ -28,8 +32,8 @@ from .protocol import Cmd, MsgType, Receiver, Status, encode
 from .target import Sample, TargetEngine
 
 
-class RigError(RuntimeError):
-    """The rig cannot be used (not reachable, refused the session, no device)."""
+class LinkError(RuntimeError):
+    """The target cannot be used (not reachable, refused the session, no device)."""
 
 
 @dataclass(frozen=True)
@@ -47,14 +51,14 @@ class StepCommand:
     flags: int = Cmd.RUN
 
 
-class RigInterface(abc.ABC):
-    """What the host loop needs from any rig."""
+class TargetLink(abc.ABC):
+    """What the host loop needs from its link to any real-time target."""
 
     n_floors: int
 
     @abc.abstractmethod
     def open(self, a_g0: float, dt: float, substeps: int) -> Sample:
-        """Bring the rig to rest at table acceleration ``a_g0``; the first sample."""
+        """Bring the target's rig to rest at table acceleration ``a_g0``; the first sample."""
 
     @abc.abstractmethod
     def write(self, cmd: StepCommand) -> None:
@@ -73,7 +77,7 @@ class RigInterface(abc.ABC):
 
 
 # ---- in process ---------------------------------------------------------------------------
-class InProcessRig(RigInterface):
+class InProcessTarget(TargetLink):
     """The target engine in this process: the host loop also runs the 4 kHz sub-steps.
 
     Parameters
@@ -90,8 +94,8 @@ class InProcessRig(RigInterface):
 
     def open(self, a_g0, dt, substeps):
         if int(substeps) != self.engine.substeps:
-            raise RigError(f"the rig runs {self.engine.substeps} samples per step, "
-                           f"the host asks for {substeps}")
+            raise LinkError(f"the target runs {self.engine.substeps} samples per step, "
+                            f"the host asks for {substeps}")
         return self.engine.reset(a_g0)
 
     def write(self, cmd):
@@ -118,7 +122,7 @@ class InProcessRig(RigInterface):
 
 
 # ---- over UDP -----------------------------------------------------------------------------
-class UdpRig(RigInterface):
+class UdpTarget(TargetLink):
     """A remote target over UDP (lock-step: one STEP, one SAMPLE).
 
     A step whose reply does not come within ``retransmit_s`` is sent again with the same
@@ -177,10 +181,11 @@ class UdpRig(RigInterface):
         self._send(*self._pending)
         sample = self.read(timeout_s)
         if sample is None:
-            raise RigError(f"no answer from the rig at {self.peer[0]}:{self.peer[1]} within "
-                           f"{timeout_s:g} s")
+            raise LinkError(f"no answer from the target at {self.peer[0]}:{self.peer[1]} "
+                            f"within {timeout_s:g} s")
         if sample.status & Status.STOPPED:
-            raise RigError(f"the rig refused the session (status {Status(sample.status)!r})")
+            raise LinkError("the target refused the session "
+                            f"(status {Status(sample.status)!r})")
         self.n_floors = len(sample.u)
         return sample
 
@@ -253,7 +258,8 @@ NO_DEVICE = "no NI-DAQmx device present"
 
 class DaqmxExperimental:
     """A physical experimental substructure read and driven through NI-DAQmx, with the rig
-    interface of :mod:`sstt_mj.experimental.twin` (so a :class:`TargetEngine` can run it).
+    interface of :class:`sstt_mj.experimental.interface.Rig` (so a :class:`TargetEngine`
+    can run it).
 
     Hardware-timed single-point I/O at ``rate_hz``: each :meth:`step` writes the valve and
     the table drive and waits for the next sample clock, then reads every sensor.
@@ -331,29 +337,29 @@ class DaqmxExperimental:
 
 def require_nidaqmx():
     """The ``nidaqmx`` module, if the package, its driver and at least one device are
-    present; else :class:`RigError` saying :data:`NO_DEVICE` and why."""
+    present; else :class:`LinkError` saying :data:`NO_DEVICE` and why."""
     try:
         import nidaqmx
         import nidaqmx.system
     except ImportError as exc:
-        raise RigError(f"{NO_DEVICE}: the nidaqmx package is not installed ({exc}); "
-                       "install the optional extra and NI's driver") from None
+        raise LinkError(f"{NO_DEVICE}: the nidaqmx package is not installed ({exc}); "
+                        "install the optional extra and NI's driver") from None
     try:
         devices = list(nidaqmx.system.System.local().devices)
     except Exception as exc:  # noqa: BLE001 - DaqNotFoundError, missing shared library, ...
-        raise RigError(f"{NO_DEVICE}: the NI-DAQmx driver is not usable "
-                       f"({type(exc).__name__}: {exc})") from None
+        raise LinkError(f"{NO_DEVICE}: the NI-DAQmx driver is not usable "
+                        f"({type(exc).__name__}: {exc})") from None
     if not devices:
-        raise RigError(f"{NO_DEVICE}: the driver sees no device")
+        raise LinkError(f"{NO_DEVICE}: the driver sees no device")
     return nidaqmx
 
 
-class NidaqmxRig(InProcessRig):
+class NidaqmxTarget(InProcessTarget):
     """The target engine in this process around an NI-DAQmx device.
 
     Only for a host that is itself a real-time system (LabVIEW RT / NI Linux RT running
     Python, or a PXI with a real-time kernel): the 4 kHz loop runs in this process.
-    Raises :class:`RigError` ("no NI-DAQmx device present ...") when there is none.
+    Raises :class:`LinkError` ("no NI-DAQmx device present ...") when there is none.
 
     Parameters
     ----------

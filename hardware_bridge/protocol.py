@@ -73,7 +73,7 @@ class Status(enum.IntFlag):
     """the target no longer steps the rig (valve command zero)"""
 
 
-SAMPLE_FIELDS = ("sep_accel", "force", "stroke", "table_accel", "command")
+SAMPLE_FIELDS = ("separation_accel", "force", "stroke", "table_accel", "command")
 """Leading payload of SAMPLE/STATUS: separation-floor absolute acceleration [m/s^2],
 measured interface force [N], stroke [m], table acceleration [m/s^2], last valve command
 [V]; then the floors' displacements u_1..u_i [m], velocities v_1..v_i [m/s] (relative to

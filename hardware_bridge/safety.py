@@ -74,7 +74,7 @@ class SafetyLimits:
     # ---- host, on every sample ----------------------------------------------------------------
     def check_sample(self, sample) -> str | None:
         """A sample from the rig (stroke, measured force, valve command, all finite)."""
-        vals = (sample.sep_accel, sample.force, sample.stroke, sample.table_accel,
+        vals = (sample.separation_accel, sample.force, sample.stroke, sample.table_accel,
                 sample.command)
         if not all(math.isfinite(v) for v in vals):
             return "non-finite value in the rig's sample"
@@ -108,7 +108,7 @@ class SafetyLimits:
 
 def outgoing_violations(messages, limits: SafetyLimits, dt: float) -> list[str]:
     """Every limit broken by a recorded stream of host messages (tests run this on all
-    that a host sent: datagrams as ``bytes`` or :class:`~hardware_bridge.rigs.StepCommand`).
+    that a host sent: datagrams as ``bytes`` or :class:`~hardware_bridge.links.StepCommand`).
 
     STEP messages' reference and table targets must be within limits, and the reference
     rate between consecutive steps too. An E-STOP step must carry zeros; its jump to zero

@@ -1,15 +1,18 @@
-"""The real-time target's work: the 4 kHz force loop around a rig.
+"""The real-time target's work: the 4 kHz force loop around a rig, with its limits.
 
 :class:`TargetEngine` is what a real-time target runs (here: in the host process for
-:class:`~hardware_bridge.rigs.InProcessRig`, or in ``sstt rig-emulator`` behind UDP). Per
-structural step it holds the host's reference force and runs, ``substeps`` times::
+:class:`~hardware_bridge.links.InProcessTarget`, or in ``sstt rig-emulator`` behind UDP).
+Per structural step it holds the host's reference force and runs, ``substeps`` times, the
+force loop of :class:`sstt_mj.coupling.force_loop.ForceLoop` with the target's command
+check::
 
     y = rig.load_cell(); u = controller.step(reference, y)
     refuse u if it breaks the limits (value or rate)      -> ramp down, stop
     rig.step(u, table_accel[s])
 
-which is exactly the inner loop of :class:`sstt_mj.coupling.loop.CouplingLoop`, so a bridged run
-reproduces an in-process one to the bit.
+the very loop the in-process coupling loop runs, so a bridged run reproduces an in-process
+one to the bit. Stopping (a ramp of the valve command to zero) and the emergency stop are
+the target's own and work whatever the loop was doing.
 """
 
 from __future__ import annotations
@@ -19,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sstt_mj.coupling.force_loop import CommandRefused, ForceLoop
+
 from .protocol import Status
 from .safety import SafetyLimits
 
@@ -27,7 +32,8 @@ from .safety import SafetyLimits
 class Sample:
     """What the target reports after a step (see ``protocol.SAMPLE_FIELDS``).
 
-    ``sep_accel`` [m/s^2] separation floor's absolute acceleration, ``force`` [N] measured
+    ``separation_accel`` [m/s^2] separation floor's absolute acceleration (as measured),
+    ``force`` [N] measured
     interface force, ``stroke`` [m], ``table_accel`` [m/s^2], ``command`` [V] last valve
     command, ``u``/``v``/``a_abs`` floors 1..i (relative displacement [m] and velocity
     [m/s], absolute acceleration [m/s^2]); ``seq`` the host step it answers, ``status``
@@ -36,7 +42,7 @@ class Sample:
 
     seq: int
     status: int
-    sep_accel: float
+    separation_accel: float
     force: float
     stroke: float
     table_accel: float
@@ -47,8 +53,13 @@ class Sample:
     target_ns: int = 0
     rtt_s: float = 0.0
 
+    @property
+    def separation_accel_true(self) -> float:
+        """The host has no better value than the measured one (what the wire carries)."""
+        return self.separation_accel
+
     def payload(self) -> list[float]:
-        return [self.sep_accel, self.force, self.stroke, self.table_accel, self.command,
+        return [self.separation_accel, self.force, self.stroke, self.table_accel, self.command,
                 *self.u, *self.v, *self.a_abs]
 
     @classmethod
@@ -65,7 +76,7 @@ class TargetEngine:
 
     Parameters
     ----------
-    rig : experimental substructure (:mod:`sstt_mj.experimental.twin` interface)
+    rig : experimental substructure (:class:`sstt_mj.experimental.interface.Rig`)
     controller : ForceController (or any ``reset()``/``step(reference, measurement)``)
     substeps : int
         Physics samples per structural step.
@@ -75,19 +86,37 @@ class TargetEngine:
         Valve command limits enforced before the valve (``None``: defaults).
     ramp_s : float
         Duration of the ramp of the valve command to zero when the target stops itself [s].
-    on_command : callable(float) or None
-        Called with every valve command just before it is applied (tests record them).
+
+    Attributes
+    ----------
+    force_loop : ForceLoop
+        The rig and the controller, with the limits' command check before the valve.
     """
 
     def __init__(self, rig, controller, substeps: int, stroke_limit_m: float,
-                 limits: SafetyLimits | None = None, ramp_s: float = 0.1, on_command=None):
-        self.rig, self.controller, self.substeps = rig, controller, int(substeps)
+                 limits: SafetyLimits | None = None, ramp_s: float = 0.1):
+        self.substeps = int(substeps)
         self.stroke_limit_m = float(stroke_limit_m)
-        self.limits = limits or SafetyLimits()
-        self.h = 1.0 / float(rig.physics_rate_hz)
-        self.ramp_s, self.on_command = float(ramp_s), on_command
+        self.limits = lim = limits or SafetyLimits()
+        self.h = h = 1.0 / float(rig.physics_rate_hz)
+        self.force_loop = ForceLoop(rig, controller,
+                                    check=lambda u, previous: lim.check_command(u, previous, h))
+        self.ramp_s = float(ramp_s)
         self.reason = ""
         self.reset(0.0)
+
+    @property
+    def rig(self):
+        return self.force_loop.rig
+
+    @property
+    def controller(self):
+        return self.force_loop.controller
+
+    @property
+    def command(self) -> float:
+        """The last valve command applied [V] (0 after an emergency stop)."""
+        return self.force_loop.command
 
     @property
     def stopped(self) -> bool:
@@ -95,10 +124,8 @@ class TargetEngine:
 
     def reset(self, a_g0: float) -> Sample:
         """Rig at rest with table acceleration ``a_g0``; controller reset; status OK."""
-        self.rig.reset(a_g0)
-        self.controller.reset()
+        self.force_loop.reset(a_g0)
         self.status, self.reason, self.seq = int(Status.OK), "", 0
-        self.command, self.table_target = 0.0, float(a_g0)
         self._clamped = getattr(self.rig.actuator, "clamped_samples", 0)
         return self.sample()
 
@@ -109,21 +136,11 @@ class TargetEngine:
         self.seq = seq
         if self.stopped:
             return self.sample()
-        rig, ctrl = self.rig, self.controller
-        for a in table_accels:
-            u = ctrl.step(reference, rig.load_cell())
-            why = self.limits.check_command(u, self.command, self.h)
-            if why:
-                self.stop(f"target refused a command: {why}", Status.LIMIT)
-                return self.sample()
-            self._apply(u, a)
+        try:
+            self.force_loop.step(reference, table_accels)
+        except CommandRefused as refused:
+            self.stop(f"target refused a command: {refused.reason}", Status.LIMIT)
         return self.sample()
-
-    def _apply(self, u: float, a: float) -> None:
-        if self.on_command is not None:
-            self.on_command(u)
-        self.rig.step(u, a)
-        self.command, self.table_target = u, a
 
     def stop(self, reason: str, flag: int = 0, pace: bool = False) -> None:
         """Ramp the valve command (and the table's acceleration target) linearly to zero
@@ -131,13 +148,13 @@ class TargetEngine:
         ``pace`` runs the ramp in real time (one structural step per ``substeps * h``)."""
         if self.stopped:
             return
-        lim = self.limits
-        n = lim.ramp_samples(self.command, self.ramp_s, self.h, lim.command_rate_v_per_s)
-        u0, a0 = self.command, self.table_target
+        lim, loop = self.limits, self.force_loop
+        n = lim.ramp_samples(loop.command, self.ramp_s, self.h, lim.command_rate_v_per_s)
+        u0, a0 = loop.command, loop.table_accel
         t0 = time.perf_counter()
         for k in range(1, n + 1):
             f = 1.0 - k / n
-            self._apply(u0 * f, a0 * f)
+            loop.apply(u0 * f, a0 * f)
             if pace and k % self.substeps == 0:
                 _sleep_until(t0 + k * self.h)
         self.status = (self.status & ~Status.OK) | Status.STOPPED | int(flag)
@@ -145,7 +162,7 @@ class TargetEngine:
 
     def estop(self, reason: str = "emergency stop") -> None:
         """Valve command to zero at once (hydraulics off); stopped."""
-        self.command = 0.0
+        self.force_loop.command = 0.0
         self.status = (self.status & ~Status.OK) | Status.STOPPED | Status.ESTOP
         self.reason = reason
 
@@ -195,12 +212,11 @@ def build_parts(cfg, kind: str | None = None):
 
 
 def make_engine(cfg, kind: str | None = None, controller=None, limits=None,
-                ramp_s: float = 0.1, on_command=None,
-                stroke_limit_m: float | None = None) -> TargetEngine:
+                ramp_s: float = 0.1, stroke_limit_m: float | None = None) -> TargetEngine:
     """A :class:`TargetEngine` for ``cfg``; ``controller`` replaces the configured one
     (e.g. ``ForceController.load(path)``, the plain controller file); ``stroke_limit_m``
     where END_STOP is raised (default: the configured stroke, ``cms.stroke_limit_m``)."""
     rig, ctrl, _, substeps, _ = build_parts(cfg, kind)
     stroke = cfg.cms.stroke_limit_m if stroke_limit_m is None else stroke_limit_m
     return TargetEngine(rig, controller if controller is not None else ctrl, substeps,
-                        stroke, limits, ramp_s, on_command)
+                        stroke, limits, ramp_s)

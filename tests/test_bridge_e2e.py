@@ -12,7 +12,7 @@ import pytest
 
 from hardware_bridge.faults import EmulatorProcess
 from hardware_bridge.host import run_config
-from hardware_bridge.rigs import UdpRig
+from hardware_bridge.links import UdpTarget
 from hardware_bridge.safety import SafetyLimits, outgoing_violations
 from hardware_bridge.target import build_parts, mujoco_available
 from sstt_mj.config import RunConfig
@@ -34,7 +34,7 @@ def test_host_over_udp_matches_the_in_process_run(tmp_path, kind):
     ref = run(cfg).histories
 
     sent = []
-    rig = UdpRig(("127.0.0.1", 9), on_send=sent.append)
+    rig = UdpTarget(("127.0.0.1", 9), on_send=sent.append)
     emu = EmulatorProcess(rig.address, ["--rig", kind, "--config", tmp_path / "config.toml",
                                         "--controller", tmp_path / "controller.json",
                                         "--stroke-limit", "1.0", "--watchdog-ms", "2000"])

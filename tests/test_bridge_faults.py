@@ -20,7 +20,7 @@ from hardware_bridge.cyclelog import read_log
 from hardware_bridge.faults import EmulatorProcess, FaultProxy
 from hardware_bridge.host import run_config
 from hardware_bridge.protocol import MsgType, Status, encode
-from hardware_bridge.rigs import UdpRig
+from hardware_bridge.links import UdpTarget
 from hardware_bridge.safety import SafetyLimits, outgoing_violations
 from sstt_mj.config import RunConfig
 from sstt_mj.assemble import run
@@ -50,7 +50,7 @@ def test_lost_duplicated_reordered_corrupted_truncated_datagrams(tmp_path):
     down = {150: "drop", 250: "dup", 350: "corrupt", 450: "truncate", 550: "hold"}
     proxy = FaultProxy(up, down, hold_for=3)
     sent = []
-    rig = UdpRig(proxy.host_side, on_send=sent.append)
+    rig = UdpTarget(proxy.host_side, on_send=sent.append)
     emu = EmulatorProcess(proxy.target_side, EMU + ["--watchdog-ms", "2000"])
     proxy.target = emu.address
     proxy.start()
@@ -78,7 +78,7 @@ def test_lost_duplicated_reordered_corrupted_truncated_datagrams(tmp_path):
 
 def test_datagrams_from_other_addresses_are_ignored_and_counted(tmp_path):
     sent = []
-    rig = UdpRig(("127.0.0.1", 9), on_send=sent.append)
+    rig = UdpTarget(("127.0.0.1", 9), on_send=sent.append)
     emu = EmulatorProcess(rig.address, EMU + ["--watchdog-ms", "2000"])
     rig.set_peer(emu.address)
     rogue = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -116,7 +116,7 @@ def test_datagrams_from_other_addresses_are_ignored_and_counted(tmp_path):
 
 def test_emulator_killed_mid_run_sends_the_host_to_its_safe_state(tmp_path):
     sent = []
-    rig = UdpRig(("127.0.0.1", 9), on_send=sent.append)
+    rig = UdpTarget(("127.0.0.1", 9), on_send=sent.append)
     emu = EmulatorProcess(rig.address, EMU)
     rig.set_peer(emu.address)
     killer = threading.Timer(0.8, emu.kill)
@@ -138,7 +138,7 @@ def test_emulator_killed_mid_run_sends_the_host_to_its_safe_state(tmp_path):
 
 def test_a_stalled_host_trips_the_target_watchdog(tmp_path):
     sent = []
-    rig = UdpRig(("127.0.0.1", 9), on_send=sent.append)
+    rig = UdpTarget(("127.0.0.1", 9), on_send=sent.append)
     emu = EmulatorProcess(rig.address, EMU + ["--watchdog-ms", "200", "--ramp-ms", "100",
                                               "--linger", "3"])
     rig.set_peer(emu.address)

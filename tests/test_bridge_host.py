@@ -1,7 +1,7 @@
-"""The host runtime against the in-process rig: exactness, safety, e-stop, the cycle log.
+"""The host runtime against the in-process target: exactness, safety, e-stop, the cycle log.
 
 Exact checks only (the runs are unpaced unless timing is the point): the host loop is
-``CouplingLoop`` split at the rig interface, so against the same rig it must reproduce
+``CouplingLoop`` split at the target link, so against the same rig it must reproduce
 ``sstt_mj.assemble.run`` to the bit; every limit must end the test in the safe state
 without one out-of-limit message leaving the host (checked on every message of every test).
 """
@@ -18,7 +18,7 @@ import pytest
 from hardware_bridge.cyclelog import read_log
 from hardware_bridge.host import run_config
 from hardware_bridge.protocol import Cmd, Status
-from hardware_bridge.rigs import InProcessRig
+from hardware_bridge.links import InProcessTarget
 from hardware_bridge.safety import SafetyLimits, outgoing_violations
 from hardware_bridge.target import make_engine
 from sstt_mj.config import RunConfig
@@ -32,11 +32,25 @@ the stroke demand exceeds the 911D's +-78 mm); the twin has no end stops, so run
 complete widen the stroke limit. Every other limit is the default."""
 
 
+class CommandRecorder:
+    """The rig with every valve command it is stepped with recorded (what the valve saw)."""
+
+    def __init__(self, rig, commands):
+        self.rig, self.commands = rig, commands
+
+    def step(self, command, table_accel):
+        self.commands.append(command)
+        self.rig.step(command, table_accel)
+
+    def __getattr__(self, name):
+        return getattr(self.rig, name)
+
+
 def _rig(limits, cfg=CFG, stroke=1.0):
     sent, commands = [], []
-    eng = make_engine(cfg, "twin", limits=limits, on_command=commands.append,
-                      stroke_limit_m=stroke)
-    return InProcessRig(eng, on_send=sent.append), sent, commands
+    eng = make_engine(cfg, "twin", limits=limits, stroke_limit_m=stroke)
+    eng.force_loop.rig = CommandRecorder(eng.rig, commands)
+    return InProcessTarget(eng, on_send=sent.append), sent, commands
 
 
 def _assert_nothing_out_of_limits(sent, commands, limits):
@@ -57,6 +71,10 @@ def test_in_process_host_reproduces_the_simulation_to_the_bit(tmp_path):
     assert np.array_equal(res.top_disp, ref.u[:, -1])
     assert np.array_equal(res.achieved_force, ref.achieved_force)
     assert np.array_equal(res.stroke, ref.stroke)
+    # the whole record of the structural side is the coupling loop's (StructuralSteps)
+    for name in ("u", "v", "a_abs", "base_shear", "reference_force", "achieved_force",
+                 "separation_accel", "computational_base_accel", "table_accel", "command"):
+        assert np.array_equal(getattr(res.histories, name), getattr(ref, name)), name
     _assert_nothing_out_of_limits(sent, commands, WIDE)
     assert sent[-1].flags & Cmd.STOP and sent[-2].reference == 0.0  # ramped, then STOP
     _, cols, info = read_log(tmp_path / "c.log")
@@ -125,7 +143,7 @@ def test_emergency_stop(how):
 
 def test_a_killed_host_leaves_its_log_readable_up_to_the_last_block(tmp_path):
     log = tmp_path / "killed.log"
-    proc = subprocess.Popen([sys.executable, "-m", "hardware_bridge.cli", "host",
+    proc = subprocess.Popen([sys.executable, "-m", "sstt_mj.cli", "host",
                              "--rig", "inprocess", "--duration", "30", "--stroke-limit", "1",
                              "--log", str(log), "--block", "100"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)

@@ -13,7 +13,7 @@ import pytest
 
 from hardware_bridge import protocol as P
 from hardware_bridge.cyclelog import CycleLog, read_log
-from hardware_bridge.rigs import StepCommand
+from hardware_bridge.links import StepCommand
 from hardware_bridge.safety import SafetyLimits, outgoing_violations
 from hardware_bridge.target import Sample
 
@@ -41,7 +41,7 @@ def test_sample_payload_round_trip():
     s = Sample(4, 1, 1.0, 2.0, 3.0, 4.0, 5.0, np.array([6.0, 7.0]), np.array([8.0, 9.0]),
                np.array([10.0, 11.0]))
     b = Sample.from_payload(tuple(s.payload()), 4, 1)
-    assert (b.sep_accel, b.force, b.stroke, b.table_accel, b.command) == (1, 2, 3, 4, 5)
+    assert (b.separation_accel, b.force, b.stroke, b.table_accel, b.command) == (1, 2, 3, 4, 5)
     assert b.u.tolist() == [6, 7] and b.v.tolist() == [8, 9] and b.a_abs.tolist() == [10, 11]
     with pytest.raises(ValueError):
         Sample.from_payload((1.0,) * 7, 0, 0)

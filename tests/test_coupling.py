@@ -99,10 +99,14 @@ def test_stroke_is_the_double_integral_of_the_relative_acceleration():
 
 
 def test_twin_compatibility_errors():
-    """The twin's table is ideal and floor i's acceleration reaches the upper part exactly."""
-    s = run(model="cms").summary
+    """The twin's table is ideal and floor i's acceleration reaches the upper part exactly
+    (the drive of the computational floors is the true acceleration, recorded separately)."""
+    r = run(model="cms")
+    s, H = r.summary, r.histories
     assert s["compatibility_percent"]["experimental_acceleration"] == 0.0
     assert s["compatibility_percent"]["computational_acceleration"] == 0.0
+    assert np.array_equal(H.separation_accel, H.computational_base_accel)
+    assert np.max(np.abs(H.separation_accel)) > 0.1  # a real signal, not two zero arrays
     assert s["compatibility_percent"]["interface_force"] > 0.1  # the CMS lags
 
 

@@ -3,18 +3,22 @@
 One structural step ``n -> n+1`` (``dt``, 1 ms in the paper)::
 
     r = R_{i+1}(t_n)                       base shear of the last step (one-step lag)
-    repeat `substeps` times (4 kHz):       controller and actuator at the physics rate
-        y = rig.load_cell()
-        u = controller.step(r, y)
-        rig.step(u, a_g(t_k+1))            table driven to the ground motion
-    a_gc = absolute acceleration of floor i (from the rig, t_{n+1})
+    ForceLoop.step(r, a_g(t_k+1), ...)     `substeps` samples of the 4 kHz force loop
+                                           (sstt_mj.coupling.force_loop), table driven to
+                                           the ground motion
+    a_gc = separation acceleration as measured (rig sample at t_{n+1})
     R_{i+1}(t_{n+1}) = computational.step(a_gc)
+    record t_{n+1}; every CHECK_EVERY steps, the divergence check
 
-The rig can be anything with the interface of :mod:`sstt_mj.experimental.twin`: the numerical
+The structural side (the reference, the computational step, the record and the check) is
+:class:`StructuralSteps`, shared with the host of the hardware bridge
+(:mod:`hardware_bridge.host`), which runs the force loop on a real-time target instead.
+
+The rig can be anything behind :class:`sstt_mj.experimental.interface.Rig`: the numerical
 twin, the MuJoCo rig, a real rig behind the hardware bridge. With ``delay_steps = 0`` and
 an ideal interface on the numerical twin the loop solves both substructures together each
-step (a scalar equation, since everything is linear) and reproduces the entire structure
-to round-off: the check that the split itself is exact.
+step (a scalar equation, since everything is linear; no force loop) and reproduces the
+entire structure to round-off: the check that the split itself is exact.
 """
 
 from __future__ import annotations
@@ -22,6 +26,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from sstt_mj.coupling.force_loop import ForceLoop
 
 
 class UnstableRunError(RuntimeError):
@@ -80,18 +86,27 @@ class Histories:
         return out
 
 
-class CouplingLoop:
-    """Runs a rig, a controller and the computational substructure together.
+def structural_steps(ground_accel_fast, substeps: int) -> int:
+    """``N`` for a ground motion of ``N * substeps + 1`` physics samples (ValueError else)."""
+    n = len(ground_accel_fast)
+    if (n - 1) % substeps or n < substeps + 1:
+        raise ValueError("ground motion length must be N * substeps + 1 samples, N >= 1")
+    return (n - 1) // substeps
+
+
+class StructuralSteps:
+    """The computational side of the structural steps: reference, computational step,
+    record and divergence check.
+
+    Works from rig samples alone (anything with the fields of
+    :class:`~sstt_mj.experimental.interface.RigSample`), so the same object serves the
+    in-process coupling loop and the host of the hardware bridge.
 
     Parameters
     ----------
-    rig : experimental substructure (see :mod:`sstt_mj.experimental.twin`)
-    controller : object with ``reset()`` and ``step(reference, measurement) -> command``
     computational : :class:`sstt_mj.computational.ComputationalSubstructure`
     substeps : int
         Physics samples per structural step.
-    delay_steps : {0, 1}
-        Lag of the base shear (1 in the paper).
     compensator : object or None
         Delay/lag compensation of the interface force: ``reset()`` and
         ``step(base_shear, achieved_force) -> reference`` called once per structural step
@@ -100,39 +115,33 @@ class CouplingLoop:
     divergence_limit_m : float
         A floor displacement beyond this (or a non-finite value) stops the run with
         :class:`UnstableRunError`; checked every ``CHECK_EVERY`` structural steps.
+    clamped_samples : callable() -> int, or None
+        The actuator's count of samples at its force capacity (an actuator held there for
+        most of a check window also stops the run); ``None`` where it is not known.
     """
 
     CHECK_EVERY = 100
 
-    def __init__(self, rig, controller, computational, substeps: int, delay_steps: int = 1,
-                 divergence_limit_m: float = 10.0, compensator=None):
-        if delay_steps not in (0, 1):
-            raise ValueError(f"delay_steps must be 0 or 1, got {delay_steps!r}")
-        if delay_steps == 0 and not hasattr(rig, "affine_separation_accel"):
-            raise ValueError("delay_steps = 0 (no lag) needs a linear rig with an ideal "
-                             "interface (the numerical twin)")
-        self.rig, self.controller, self.comp = rig, controller, computational
-        self.substeps, self.delay_steps = int(substeps), delay_steps
-        self.divergence_limit_m = float(divergence_limit_m)
-        if compensator is not None and delay_steps == 0:
-            raise ValueError("a compensator makes no sense with exact (no-lag) coupling")
+    def __init__(self, computational, substeps: int, compensator=None,
+                 divergence_limit_m: float = 10.0, clamped_samples=None):
+        self.comp, self.substeps = computational, int(substeps)
         self.compensator = compensator
+        self.divergence_limit_m = float(divergence_limit_m)
+        self.clamped_samples = clamped_samples
+        self._clamped_at_check = 0
 
-    def begin(self, ground_accel_fast: np.ndarray, dt: float) -> Histories:
-        """Validate the motion, reset every part, allocate and record the state at rest."""
+    def begin(self, ground_accel_fast, dt: float, sample) -> Histories:
+        """Reset the computational side from the rig's first ``sample``, allocate the
+        histories and record the state at rest."""
         S = self.substeps
         ag_fast = np.asarray(ground_accel_fast, dtype=float)
-        if (len(ag_fast) - 1) % S or len(ag_fast) < S + 1:
-            raise ValueError("ground motion length must be N * substeps + 1 samples, N >= 1")
-        N = (len(ag_fast) - 1) // S
-        H = _allocate(N, S, self.rig.n_floors + self.comp.sub.ndof, dt)
+        N = structural_steps(ag_fast, S)
+        H = _allocate(N, S, len(sample.u) + self.comp.sub.ndof, dt)
         H.ground_accel[:] = ag_fast[::S]
-        self.rig.reset(ag_fast[0])
-        self.controller.reset()
-        self._clamped_at_check = 0
+        self._clamped_at_check = self.clamped_samples() if self.clamped_samples else 0
         if self.compensator is not None:
             self.compensator.reset()
-        self._record(H, 0, self.comp.reset(self.rig.sample().separation_accel), 0.0, 0.0)
+        self._record(H, 0, self.comp.reset(sample.separation_accel), sample, 0.0, 0.0)
         return H
 
     def reference(self, H: Histories, n: int) -> float:
@@ -142,61 +151,14 @@ class CouplingLoop:
             r = self.compensator.step(r, H.achieved_force[n])
         return r
 
-    def finish_step(self, H: Histories, n: int, reference: float, command: float) -> None:
-        """After the physics samples of step ``n -> n+1``: the computational step, the
-        record of ``t_{n+1}`` and the divergence check."""
-        shear = self.comp.step(self.rig.sample().separation_accel)
-        self._record(H, n + 1, shear, reference, command)
+    def finish(self, H: Histories, n: int, sample, reference: float, command: float) -> None:
+        """After the physics samples of step ``n -> n+1``, with the rig's ``sample`` at
+        ``t_{n+1}``: the computational step, the record of ``t_{n+1}`` and (every
+        ``CHECK_EVERY`` steps) the divergence check."""
+        shear = self.comp.step(sample.separation_accel)
+        self._record(H, n + 1, shear, sample, reference, command)
         if (n + 1) % self.CHECK_EVERY == 0:
             self._check(H, n + 1)
-
-    def run(self, ground_accel_fast: np.ndarray, dt: float, progress=None) -> Histories:
-        """Run over a ground motion sampled at the physics rate.
-
-        Parameters
-        ----------
-        ground_accel_fast : ndarray, shape (N * substeps + 1,)
-            Ground acceleration [m/s^2] at ``t = k dt / substeps``.
-        dt : float
-            Structural step [s].
-        progress : callable(int) or None
-            Called with the number of structural steps done, every 1000 steps.
-        """
-        H = self.begin(ground_accel_fast, dt)
-        ag_fast = np.asarray(ground_accel_fast, dtype=float)
-        S, N = self.substeps, len(H.t) - 1
-        rig, ctrl, comp = self.rig, self.controller, self.comp
-        exact = self.delay_steps == 0
-        ref_fast, force_fast, cmd_fast = H.reference_fast, H.force_fast, H.command_fast
-        # bound methods and a list of Python floats: the inner loop runs N * S times
-        ctrl_step, rig_step, load_cell = ctrl.step, rig.step, rig.load_cell
-        ag_list = ag_fast.tolist()
-        for n in range(N):
-            r = self.reference(H, n)
-            k0 = n * S
-            if exact:
-                a_t = ag_fast[k0 + S]
-                a0, h = rig.affine_separation_accel(a_t)
-                R0, g = comp.affine_shear()
-                f = (R0 + g * a0) / (1.0 - g * h)
-                rig.step_exact(f, a_t)
-                r = u = f
-                ref_fast[k0 + 1: k0 + S + 1] = f
-                force_fast[k0 + 1: k0 + S + 1] = f
-                cmd_fast[k0 + 1: k0 + S + 1] = f
-            else:
-                for k in range(k0 + 1, k0 + S + 1):
-                    u = ctrl_step(r, load_cell())
-                    rig_step(u, ag_list[k])
-                    ref_fast[k] = r
-                    cmd_fast[k] = u
-                    force_fast[k] = load_cell()
-            self.finish_step(H, n, r, u)
-            if progress is not None and (n + 1) % 1000 == 0:
-                progress(n + 1)
-        if progress is not None:
-            progress(N)
-        return H
 
     def _check(self, H: Histories, n: int) -> None:
         """Stop a diverging run: floors beyond the limit, non-finite values, or an actuator
@@ -206,7 +168,9 @@ class CouplingLoop:
         if not (peak <= self.divergence_limit_m) or not np.isfinite(H.achieved_force[n]):
             raise UnstableRunError(float(H.t[n]), f"peak floor displacement {peak:.3g} m, "
                                    f"limit {self.divergence_limit_m:g} m", H, n)
-        clamped = getattr(getattr(self.rig, "actuator", None), "clamped_samples", 0)
+        if self.clamped_samples is None:
+            return
+        clamped = self.clamped_samples()
         window = self.CHECK_EVERY * self.substeps
         if clamped - self._clamped_at_check > window // 2:
             raise UnstableRunError(float(H.t[n]), "the actuator sat at its force capacity "
@@ -214,8 +178,8 @@ class CouplingLoop:
                                    f"{window} samples", H, n)
         self._clamped_at_check = clamped
 
-    def _record(self, H: Histories, n: int, shear: float, reference: float, command: float):
-        s = self.rig.sample()
+    def _record(self, H: Histories, n: int, shear: float, s, reference: float,
+                command: float) -> None:
         u, v = s.u, s.v
         ne = len(u)
         H.u[n, :ne], H.v[n, :ne], H.a_abs[n, :ne] = u, v, s.a_abs
@@ -232,6 +196,114 @@ class CouplingLoop:
         H.achieved_force[n] = s.force
         H.stroke[n] = s.stroke
         H.command[n] = command
+
+
+class CouplingLoop:
+    """Runs a rig, a controller and the computational substructure together.
+
+    Parameters
+    ----------
+    rig : experimental substructure (:class:`sstt_mj.experimental.interface.Rig`)
+    controller : object with ``reset()`` and ``step(reference, measurement) -> command``
+    computational : :class:`sstt_mj.computational.ComputationalSubstructure`
+    substeps : int
+        Physics samples per structural step.
+    delay_steps : {0, 1}
+        Lag of the base shear (1 in the paper).
+    divergence_limit_m, compensator : see :class:`StructuralSteps`
+
+    Attributes
+    ----------
+    force_loop : :class:`~sstt_mj.coupling.force_loop.ForceLoop` (rig and controller)
+    steps : :class:`StructuralSteps` (computational substructure and compensator)
+    """
+
+    def __init__(self, rig, controller, computational, substeps: int, delay_steps: int = 1,
+                 divergence_limit_m: float = 10.0, compensator=None):
+        if delay_steps not in (0, 1):
+            raise ValueError(f"delay_steps must be 0 or 1, got {delay_steps!r}")
+        if delay_steps == 0 and not hasattr(rig, "affine_separation_accel"):
+            raise ValueError("delay_steps = 0 (no lag) needs a linear rig with an ideal "
+                             "interface (the numerical twin)")
+        if compensator is not None and delay_steps == 0:
+            raise ValueError("a compensator makes no sense with exact (no-lag) coupling")
+        self.force_loop = ForceLoop(rig, controller)
+        self.steps = StructuralSteps(computational, substeps, compensator, divergence_limit_m,
+                                     lambda: getattr(rig.actuator, "clamped_samples", 0))
+        self.substeps, self.delay_steps = int(substeps), delay_steps
+
+    @property
+    def rig(self):
+        return self.force_loop.rig
+
+    @property
+    def controller(self):
+        return self.force_loop.controller
+
+    @property
+    def comp(self):
+        return self.steps.comp
+
+    @property
+    def compensator(self):
+        return self.steps.compensator
+
+    def begin(self, ground_accel_fast: np.ndarray, dt: float) -> Histories:
+        """Validate the motion, reset every part, allocate and record the state at rest."""
+        structural_steps(ground_accel_fast, self.substeps)
+        self.force_loop.reset(float(ground_accel_fast[0]))
+        return self.steps.begin(ground_accel_fast, dt, self.rig.sample())
+
+    def reference(self, H: Histories, n: int) -> float:
+        """The force reference held over structural step ``n -> n+1``."""
+        return self.steps.reference(H, n)
+
+    def finish_step(self, H: Histories, n: int, reference: float, command: float) -> None:
+        """After the physics samples of step ``n -> n+1``: the computational step, the
+        record of ``t_{n+1}`` and the divergence check (:meth:`StructuralSteps.finish`)."""
+        self.steps.finish(H, n, self.rig.sample(), reference, command)
+
+    def run(self, ground_accel_fast: np.ndarray, dt: float, progress=None) -> Histories:
+        """Run over a ground motion sampled at the physics rate.
+
+        Parameters
+        ----------
+        ground_accel_fast : ndarray, shape (N * substeps + 1,)
+            Ground acceleration [m/s^2] at ``t = k dt / substeps``.
+        dt : float
+            Structural step [s].
+        progress : callable(int) or None
+            Called with the number of structural steps done, every 1000 steps.
+        """
+        H = self.begin(ground_accel_fast, dt)
+        ag_fast = np.asarray(ground_accel_fast, dtype=float)
+        S, N = self.substeps, len(H.t) - 1
+        rig, comp, steps = self.rig, self.comp, self.steps
+        exact = self.delay_steps == 0
+        record = (H.reference_fast, H.command_fast, H.force_fast)
+        force_step, finish, reference, sample = (self.force_loop.step, steps.finish,
+                                                 steps.reference, rig.sample)
+        ag_list = ag_fast.tolist()   # Python floats: the force loop runs N * S times
+        for n in range(N):
+            r = reference(H, n)
+            k0 = n * S
+            if exact:
+                a_t = ag_fast[k0 + S]
+                a0, h = rig.affine_separation_accel(a_t)
+                R0, g = comp.affine_shear()
+                f = (R0 + g * a0) / (1.0 - g * h)
+                rig.step_exact(f, a_t)
+                r = u = f
+                for rec in record:
+                    rec[k0 + 1: k0 + S + 1] = f
+            else:
+                u = force_step(r, ag_list[k0 + 1: k0 + S + 1], record, k0)
+            finish(H, n, sample(), r, u)
+            if progress is not None and (n + 1) % 1000 == 0:
+                progress(n + 1)
+        if progress is not None:
+            progress(N)
+        return H
 
 
 def _allocate(N: int, S: int, nfl: int, dt: float) -> Histories:

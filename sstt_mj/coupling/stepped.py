@@ -2,9 +2,10 @@
 
 :meth:`CouplingLoop.run` owns the controller; here the caller provides each valve command
 (a controller prototyped elsewhere, a learning agent, or the dm_env environment of
-:mod:`sstt_mj.lab.environment`). Everything else is the loop's own machinery (``begin``,
-``reference``, ``finish_step``), so a command sequence that equals the loop's controller
-output reproduces :meth:`CouplingLoop.run` exactly.
+:mod:`sstt_mj.lab.environment`) and each goes to the rig through
+:meth:`ForceLoop.apply <sstt_mj.coupling.force_loop.ForceLoop.apply>`. Everything else is
+the loop's own machinery (``begin``, ``reference``, ``finish_step``), so a command sequence
+that equals the loop's controller output reproduces :meth:`CouplingLoop.run` exactly.
 """
 
 from __future__ import annotations
@@ -58,12 +59,11 @@ class SteppedLoop:
         """Apply ``command`` over one physics sample."""
         if self.done:
             raise RuntimeError("the motion is over; reset() first")
-        S, H, rig = self.loop.substeps, self.H, self.loop.rig
+        S, H = self.loop.substeps, self.H
         k = self.n * S + self.s
-        rig.step(command, self.ag_fast[k + 1])
-        H.reference_fast[k + 1] = self.reference
-        H.command_fast[k + 1] = command
-        H.force_fast[k + 1] = rig.load_cell()
+        self.loop.force_loop.apply(command, self.ag_fast[k + 1],
+                                   (H.reference_fast, H.command_fast, H.force_fast), k,
+                                   self.reference)
         self.s += 1
         if self.s == S:
             self.loop.finish_step(H, self.n, self.reference, command)

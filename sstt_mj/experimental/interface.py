@@ -2,7 +2,7 @@
 
 A *rig* is whatever stands on the shake table, seen through its sensors: the numerical twin
 (:mod:`sstt_mj.experimental.twin`), the MuJoCo rig (:mod:`sstt_mj.experimental.mujoco_rig`)
-or a physical specimen read through a DAQ (:mod:`hardware_bridge.rigs`). The force loop
+or a physical specimen read through a DAQ (:mod:`hardware_bridge.links`). The force loop
 (:mod:`sstt_mj.coupling.force_loop`) and the coupling loop use nothing else.
 
 Vocabulary used throughout sstt_mj: floors are numbered bottom first, ``1..i`` on the table;

@@ -6,7 +6,8 @@ reference force and the measured force [N], the piston stroke [m] and the absolu
 accelerations of the experimental floors [m/s^2]. The reward is the negative squared
 tracking error in kN^2. A controller with ``step(reference, measurement) -> command``
 drives it through :func:`act`, and the same controller object runs unchanged in
-:class:`~sstt_mj.coupling.loop.CouplingLoop`.
+:class:`~sstt_mj.coupling.loop.CouplingLoop`. Each action goes to the rig through the
+coupling loop's force loop (:meth:`sstt_mj.coupling.force_loop.ForceLoop.apply`).
 """
 
 from __future__ import annotations

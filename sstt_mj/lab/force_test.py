@@ -5,7 +5,8 @@ controller (Eqn 3.2) -> actuator (Eqn 3.1) -> load cell`` at 4 kHz with the shak
 at rest (ideal table, zero acceleration) and the experimental floors as configured. The
 controller is the one the coupling loop runs (``simulation.build_loop(cfg, ...).controller``),
 the rig is :class:`~sstt_mj.experimental.mujoco_rig.MuJoCoRig` with the configured plant mismatches
-(mount flexibility, seal friction, load-cell noise, extra command delay).
+(mount flexibility, seal friction, load-cell noise, extra command delay), and the loop is
+:class:`~sstt_mj.coupling.force_loop.ForceLoop`, the one the coupling loop runs.
 
 Measured
     Amplitude ratio and phase lag of the load cell against the reference (least-squares fit
@@ -38,6 +39,7 @@ from sstt_mj.paper_case import controller_tf, plant_tf
 from controllers.realization import discretize
 
 from sstt_mj.config import RunConfig
+from sstt_mj.coupling.force_loop import ForceLoop
 
 
 # ---- analysis ---------------------------------------------------------------------------------
@@ -133,22 +135,23 @@ def run_force_test(cfg: RunConfig | None = None, amplitude_n: float = 89.0,
     # the rig's mismatches (controller and actuator alone: exact when there are none).
     f_lin = _loop_without_rig(ctrl, rig.actuator, r)
     v0 = np.mean(np.cumsum(f_lin)[ss]) / (m_a * rate)
-    rig.reset(0.0)
-    ctrl.reset()
+    force_loop = ForceLoop(rig, ctrl)
+    force_loop.reset(0.0)
     import mujoco
 
     rig.data.qvel[rig._vp] = v0
     mujoco.mj_forward(rig.model, rig.data)
-    y, ff, u, stroke, xm = (np.zeros(n + 1) for _ in range(5))
+    y, ff, held, stroke, xm = (np.zeros(n + 1) for _ in range(5))
     qpos, qt = rig.data.qpos, rig._qt
     y[0] = rig.load_cell()
+    record, step, table_at_rest = (held, np.zeros(n + 1), y), force_loop.step, (0.0,)
     for k in range(n):
-        u[k] = ctrl.step(r[k], y[k])
-        rig.step(u[k], 0.0)
-        y[k + 1] = rig.load_cell()
+        step(r[k], table_at_rest, record, k)   # one sample: the reference moves every sample
         ff[k + 1] = rig.floor_force()
         stroke[k + 1] = rig.sample().stroke
         xm[k + 1] = qpos.sum() - qpos[qt]  # nested slides: the mass relative to the table
+    # the command computed at t_k (from y[k]) and held to t_{k+1}, at index k
+    u = np.append(record[1][1:], 0.0)
     warnings = rig.warnings()
 
     fit = sine_fit(t[ss], y[ss], frequency_hz)
@@ -178,6 +181,7 @@ def run_force_test(cfg: RunConfig | None = None, amplitude_n: float = 89.0,
                          "mass_amplitude_m": mfit["amplitude"],
                          "mass_trend_m_per_s": mfit["trend"],
                          "free_mass_closed_form_m": closed_form,
+                         "mass_start_velocity_m_s": float(v0),
                          "stroke_limit_m": cfg.cms.stroke_limit_m},
         "controller": getattr(ctrl, "name", "?"),
         "force_clamped_samples": int(rig.actuator.clamped_samples),

@@ -30,6 +30,7 @@ import scipy.signal
 from controllers.design import loops
 
 from sstt_mj.config import RunConfig
+from sstt_mj.coupling.force_loop import ForceLoop
 
 REPORT_FREQUENCIES_HZ = (0.5, 1.0, 2.5, 5.0, 10.0, 20.0, 30.0)
 
@@ -74,12 +75,12 @@ def measure(cfg: RunConfig | None = None, duration_s: float = 60.0, rms_n: float
     r = scipy.signal.sosfilt(sos, rng.standard_normal(n))
     r *= rms_n / np.sqrt(np.mean(r**2))
     y, stroke = np.zeros(n), np.zeros(n)
-    rig.reset(0.0)
-    ctrl.reset()
+    force_loop = ForceLoop(rig, ctrl)   # the coupling loop's force loop, table at rest
+    force_loop.reset(0.0)
     y[0] = rig.load_cell()
+    record, step, table_at_rest = (np.zeros(n), np.zeros(n), y), force_loop.step, (0.0,)
     for k in range(n - 1):
-        rig.step(ctrl.step(r[k], y[k]), 0.0)
-        y[k + 1] = rig.load_cell()
+        step(r[k], table_at_rest, record, k)   # the reference moves every sample
         stroke[k + 1] = rig.sample().stroke
     nper = int(segment_s * rate)
     f, pry = scipy.signal.csd(r, y, fs=rate, nperseg=nper)

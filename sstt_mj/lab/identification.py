@@ -3,7 +3,8 @@
 The identification itself (white-noise test, H1 frequency response, rational fit) is
 :mod:`controllers.identification`; it drives any object with ``reset()`` and
 ``step(command) -> force``. This module makes those objects from the virtual lab: the
-actuator model alone, or the MuJoCo rig with its table at rest.
+actuator model alone, or the MuJoCo rig with its table at rest (each command applied through
+:meth:`ForceLoop.apply <sstt_mj.coupling.force_loop.ForceLoop.apply>`, the open loop).
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 from controllers.identification import IdentificationError
 from sstt_mj.assemble import build_rig, building_from
 from sstt_mj.config import RunConfig
+from sstt_mj.coupling.force_loop import ForceLoop
 from sstt_mj.experimental.actuator import IdentifiedActuator, PistonAtRest
 from sstt_mj.paper_case import CONTROL_RATE_HZ
 
@@ -30,12 +32,13 @@ class MuJoCoRigPlant:
 
     def __init__(self, rig):
         self.rig = rig
+        self.force_loop = ForceLoop(rig)   # no controller: the identification drives the valve
 
     def reset(self) -> None:
-        self.rig.reset(0.0)
+        self.force_loop.reset(0.0)
 
     def step(self, command: float) -> float:
-        self.rig.step(command, 0.0)
+        self.force_loop.apply(command, 0.0)
         return self.rig.load_cell()
 
 
