@@ -47,7 +47,7 @@ def test_wheel_ships_packages_and_mjcf(fresh_env):
     assert r.returncode == 0, r.stderr
     module, mjcf, files = r.stdout.splitlines()
     assert str(env) in module and str(env) in mjcf, "imported from the checkout, not the wheel"
-    assert "README.md" in files
+    assert all(name in files for name in ("README.md", "rig.xml", "scene.xml")), files
 
 
 def test_installed_console_script_runs_the_default_case(fresh_env):
