@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 
 from controllers.analysis import REPORT_FREQUENCIES_HZ, loop_report
+from sstt_mj import paper_case as paper
 from sstt_mj import assemble as simulation
 from sstt_mj.config import RunConfig
 from sstt_mj.coupling.loop import UnstableRunError
@@ -97,7 +98,7 @@ def loop_table():
     lines.append("| paper's claim (Fig. 4) | - | \"effective bandwidth of 20 Hz\" | "
                  + " | ".join("\"minimal phase lag\"" for _ in REPORT_FREQUENCIES_HZ) + " | - |")
     for reading in ("corrected", "literal"):
-        r = loop_report(reading)
+        r = loop_report(paper.plant_tf(), paper.controller_tf(reading), reading)
         cells = " | ".join(f"{r['at'][f]['gain_db']:.2f} / {r['at'][f]['phase_deg']:.1f}"
                            for f in REPORT_FREQUENCIES_HZ)
         lines.append(f"| {reading} | {'yes' if r['stable'] else 'no'} | "

@@ -6,7 +6,7 @@ import control as ct
 import numpy as np
 import scipy.optimize
 
-from .paper import closed_loop_tf, controller_tf, plant_tf
+from .models import closed_loop_tf
 
 REPORT_FREQUENCIES_HZ = (1.0, 2.5, 5.0, 10.0)
 
@@ -27,12 +27,20 @@ def bandwidth_hz(sys, level_db: float = -3.0, f_max: float = 2000.0) -> float:
         lambda x: abs(sys(2j * np.pi * x)) - target, f[k - 1], f[k]))
 
 
-def loop_report(reading: str = "corrected", den=None) -> dict:
-    """Bandwidth, gain/phase at the report frequencies, equivalent delay and margins."""
-    P, C = plant_tf(), controller_tf(reading, den=den)
+def loop_report(plant, controller, name: str = "loop") -> dict:
+    """Bandwidth, gain/phase at the report frequencies, equivalent delay and margins of the
+    loop ``plant`` (valve command to force) closed by ``controller`` (error to command).
+
+    Returns
+    -------
+    dict
+        ``name``, ``stable``, ``bandwidth_3db_hz`` [Hz], ``at`` {f [Hz]: gain_db, phase_deg,
+        delay_ms}, ``gain_margin_db``, ``phase_margin_deg``, ``gain_crossover_hz``.
+    """
+    P, C = plant, controller
     T = closed_loop_tf(P, C)
     poles = ct.poles(T)
-    out = {"reading": reading if den is None else "user",
+    out = {"name": name,
            "stable": bool(np.all(np.real(poles) < 0)),
            "bandwidth_3db_hz": bandwidth_hz(T), "at": {}}
     for f in REPORT_FREQUENCIES_HZ:

@@ -14,7 +14,7 @@ compensator below tries to make ``f_m(t_n) = R_{i+1}(t_n)``:
   Butterworth roll-off, run on a base shear predicted over the delay that remains;
 * :class:`AdaptiveCompensator` (adaptive time series, Chae, Kazemibidokhti & Ricles 2013):
   ``reference = a0 R + a1 R' + a2 R''``, coefficients by recursive least squares on-line;
-* :func:`build_compensator` makes one from a :class:`~sstt_mj.config.RunConfig`.
+* :func:`build_compensator` makes one of them from its kind and physical arguments.
 
 All run in float64 with their buffers allocated once.
 """
@@ -25,7 +25,7 @@ import control as ct
 import numpy as np
 import scipy.signal
 
-from .realization import balanced_ss
+from .realization import StateSpaceFilter, balanced_ss
 
 
 def lagrange_extrapolation_weights(order: int, ahead: float) -> np.ndarray:
@@ -101,28 +101,6 @@ class PolynomialExtrapolation:
         return float(self.weights @ buf)
 
 
-class _Filter:
-    """SISO discrete state space ``x+ = A x + B u``, ``y = C x + D u``, no allocation."""
-
-    def __init__(self, sysd):
-        self.A = np.ascontiguousarray(sysd.A, dtype=np.float64)
-        n = self.A.shape[0]
-        self.B = np.asarray(sysd.B, np.float64).reshape(n).copy()
-        self.C = np.asarray(sysd.C, np.float64).reshape(n).copy()
-        self.D = float(np.asarray(sysd.D).reshape(-1)[0])
-        self.x, self._t, self._b = np.zeros(n), np.zeros(n), np.zeros(n)
-
-    def reset(self) -> None:
-        self.x[:] = 0.0
-
-    def step(self, u: float) -> float:
-        y = float(self.C @ self.x) + self.D * u
-        np.dot(self.A, self.x, out=self._t)
-        np.multiply(self.B, u, out=self._b)
-        np.add(self._t, self._b, out=self.x)
-        return y
-
-
 def minimum_phase_inverse(closed_loop, rolloff_hz: float):
     """``L(s) / T_mp(s)``: the inverse of the minimum-phase part of ``T`` times a Butterworth
     low-pass ``L`` of order equal to the relative degree of ``T`` at ``rolloff_hz``.
@@ -168,16 +146,16 @@ class ModelFeedforward:
         Structural step [s].
     rolloff_hz : float
         Corner of the roll-off [Hz] (higher: less delay to predict, more high-frequency gain).
+    f_ref_hz : float
+        Frequency at which the remaining delay is measured (the building's first mode) [Hz].
     order : int
         Order of the base-shear predictor.
-    f_ref_hz : float
-        Frequency at which the remaining delay is measured (the building's first mode).
     predict_s : float or None
         Override the prediction horizon [s].
     """
 
-    def __init__(self, closed_loop, dt: float, rolloff_hz: float = 30.0, order: int = 2,
-                 f_ref_hz: float = 2.5, predict_s: float | None = None):
+    def __init__(self, closed_loop, dt: float, rolloff_hz: float, f_ref_hz: float,
+                 order: int = 2, predict_s: float | None = None):
         if not 0 < rolloff_hz < 0.5 / dt:
             raise ValueError(f"rolloff_hz must be in (0, {0.5 / dt:g}) Hz, got {rolloff_hz}")
         self.inverse, self.reflected_zeros = minimum_phase_inverse(closed_loop, rolloff_hz)
@@ -190,7 +168,7 @@ class ModelFeedforward:
         self.residual_delay_s = float(-np.angle(fg) / w)
         self.predict_s = self.residual_delay_s if predict_s is None else float(predict_s)
         self.predictor = PolynomialExtrapolation(max(self.predict_s, 0.0), dt, order)
-        self.filter = _Filter(Fd)
+        self.filter = StateSpaceFilter(Fd.A, Fd.B, Fd.C, Fd.D, 1.0 / dt)
 
     def reset(self) -> None:
         self.predictor.reset()
@@ -299,56 +277,58 @@ class AdaptiveCompensator:
         return r
 
 
-def build_compensator(cfg, dt: float, closed_loop_tf=None):
-    """The compensator a :class:`~sstt_mj.config.RunConfig` asks for, or None.
+KINDS = ("none", "polynomial", "feedforward", "adaptive")
+"""The compensators :func:`build_compensator` makes ("none": no compensation)."""
+
+
+def build_compensator(kind: str, dt: float, closed_loop, f_ref_hz: float, order: int = 2,
+                      delay_s: float = 0.0, rolloff_hz: float = 100.0,
+                      forgetting: float = 0.999):
+    """A compensator of the interface force, or None for ``kind = "none"``.
 
     Parameters
     ----------
-    cfg : RunConfig
-        Reads ``cfg.compensator`` (kind, order, delay_s, rolloff_hz, forgetting) and
-        ``cfg.structure.first_frequency_hz``.
+    kind : {"none", "polynomial", "feedforward", "adaptive"}
+        :class:`PolynomialExtrapolation` (with a gain correction), :class:`ModelFeedforward`
+        or :class:`AdaptiveCompensator`.
     dt : float
         Structural step [s].
-    closed_loop_tf : python-control LTI or None
-        Reference-to-achieved-force loop ``T(s)``; None builds it from ``cfg.interface``
-        (``1`` for the ideal interface).
-
-    ``delay_s = 0`` estimates the total lag: the path delay (closed loop's phase delay at
-    the first frequency plus half a step for the held reference, or one whole step for the
-    ideal interface).
+    closed_loop : python-control LTI or float
+        Reference-to-achieved-force loop ``T(s)``; a number is a static loop (``1.0`` for
+        an ideal interface).
+    f_ref_hz : float
+        Frequency at which the path's delay and gain are measured (the building's first
+        natural frequency) [Hz].
+    order : int
+        Order of the polynomial predictor (polynomial and feedforward).
+    delay_s : float
+        Delay to compensate [s]; 0 estimates the total lag: the path delay (the closed
+        loop's phase delay at ``f_ref_hz`` plus half a step for the held reference, or one
+        whole step for the ideal interface).
+    rolloff_hz : float
+        Corner of the feedforward's roll-off [Hz].
+    forgetting : float
+        Forgetting factor of the adaptive compensator's recursive least squares.
     """
-    c = cfg.compensator
-    if c.kind == "none":
+    if kind not in KINDS:
+        raise ValueError(f"unknown compensator kind {kind!r} (known: {', '.join(KINDS)})")
+    if kind == "none":
         return None
-    if closed_loop_tf is None:
-        closed_loop_tf = _closed_loop_of(cfg)
-    f1 = cfg.structure.first_frequency_hz
-    T = ct.tf(closed_loop_tf)
-    delay = c.delay_s or path_delay_s(T, dt, f1)
+    T = (ct.tf([float(closed_loop)], [1.0]) if isinstance(closed_loop, (int, float))
+         else ct.tf(closed_loop))
+    delay = delay_s or path_delay_s(T, dt, f_ref_hz)
     G = path_model(T, dt)
-    gain = abs(complex(G(np.exp(2j * np.pi * f1 * dt)))) if G.nstates else 1.0
-    if c.kind == "polynomial":
-        return PolynomialExtrapolation(delay, dt, c.order, gain=1.0 / gain)
-    if c.kind == "feedforward":
+    gain = abs(complex(G(np.exp(2j * np.pi * f_ref_hz * dt)))) if G.nstates else 1.0
+    if kind == "polynomial":
+        return PolynomialExtrapolation(delay, dt, order, gain=1.0 / gain)
+    if kind == "feedforward":
         if ct.ss(T).nstates == 0:
-            return PolynomialExtrapolation(delay, dt, c.order)
-        return ModelFeedforward(T, dt, c.rolloff_hz, c.order, f1,
-                                predict_s=c.delay_s or None)
-    if c.kind == "adaptive":
-        return AdaptiveCompensator(delay, dt, gain, c.forgetting)
-    raise ValueError(f"unknown compensator kind {c.kind!r}")
-
-
-def _closed_loop_of(cfg):
-    from .paper import closed_loop_tf, controller_tf, plant_tf
-
-    itf = cfg.interface
-    if itf.model == "ideal":
-        return ct.tf([1.0], [1.0])
-    C = controller_tf(itf.controller_reading, den=list(itf.controller_den) or None)
-    return closed_loop_tf(plant_tf(), C)
+            return PolynomialExtrapolation(delay, dt, order)
+        return ModelFeedforward(T, dt, rolloff_hz, f_ref_hz, order,
+                                predict_s=delay_s or None)
+    return AdaptiveCompensator(delay, dt, gain, forgetting)
 
 
 __all__ = ["PolynomialExtrapolation", "ModelFeedforward", "AdaptiveCompensator",
-           "build_compensator", "lagrange_extrapolation_weights", "path_model",
+           "build_compensator", "KINDS", "lagrange_extrapolation_weights", "path_model",
            "path_delay_s", "minimum_phase_inverse"]

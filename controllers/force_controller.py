@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-
 from .realization import StateSpaceFilter
 
 FILE_FORMAT = "sstt_mj.state_space/1"

@@ -1,22 +1,22 @@
-"""System identification of the controlled-mass actuator, as in the paper's Section 3.3.
+"""White-noise system identification of a fixed-base actuator (valve command to force).
 
-The paper identified Eqn 3.1 (valve command [V] to measured force [N]) with the mass on a
-fixed base, driving the valve with band-limited white noise. The same procedure here:
+The procedure of the paper's Section 3.3 (``docs/method.md``), for any plant:
 
 1. :func:`white_noise_test` drives seeded Gaussian noise, band-passed by a Butterworth
-   filter, into any ``step(command) -> force`` (today the fixed-base
-   :class:`~sstt_mj.experimental.actuator.IdentifiedActuator`; later the MuJoCo rig or a real one);
+   filter, into any ``step(command) -> force`` (a model, the MuJoCo rig with its table at
+   rest, or a real actuator);
 2. :func:`empirical_frf` estimates the frequency response ``H1 = Pxy / Pxx`` (Welch
    averaging, Hann window) and the coherence;
 3. :func:`fit_rational` fits a rational transfer function by iterated
    Sanathanan-Koerner (SK) linear least squares;
-4. :func:`identify` does all three and compares the fit with Eqn 3.1.
+4. :func:`identify` does the last two and compares the fit with a reference plant given
+   as an argument (e.g. the model the rig was identified with before).
 
 Timing of the samples
 ---------------------
 The command sample ``u[k]`` is held over ``[t_k, t_k+1)``, so on average it acts half a
-sample late; a force sampled at the end of that interval (as ``IdentifiedActuator.step``
-returns it) is seen half a sample *early* against the continuous plant. ``lead_samples`` says
+sample late; a force sampled at the end of that interval (as a simulated actuator
+stepped once per sample returns it) is seen half a sample *early* against the continuous plant. ``lead_samples`` says
 by how much the recorded force leads the continuous relation (0.5 for the virtual rig, 0 to
 take a recording at face value, -0.5 if the DAQ reads the force at the instant it writes the
 command); the FRF is multiplied by ``exp(-j w lead_samples / rate)`` before fitting. At 80 Hz
@@ -25,7 +25,6 @@ and 4 kHz half a sample is 3.6 deg, most of the 5 deg budget, so this matters.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 from pathlib import Path
@@ -34,7 +33,6 @@ import control as ct
 import numpy as np
 import scipy.signal
 
-from .paper import CONTROL_RATE_HZ, plant_tf
 
 REPORT_FREQUENCIES_HZ = (1.0, 5.0, 10.0, 20.0, 40.0, 80.0)
 MIN_SAMPLES = 4096
@@ -45,7 +43,7 @@ class IdentificationError(ValueError):
 
 
 # ---- 1. the test ------------------------------------------------------------------------
-def white_noise_test(actuator_or_rig_step, duration_s: float, rate_hz: float = CONTROL_RATE_HZ,
+def white_noise_test(actuator_or_rig_step, duration_s: float, rate_hz: float,
                      band_hz=(0.5, 100.0), rms_v: float = 1.0, seed: int = 0,
                      force_noise_n: float = 0.0):
     """Drive band-limited Gaussian white noise into the valve; record the force.
@@ -220,7 +218,7 @@ def compare(sys, ref, freqs=REPORT_FREQUENCIES_HZ) -> dict:
 
 def identify(command, force, rate_hz: float, orders=(2, 6), band_hz=(0.5, 100.0),
              nperseg: int | None = None, lead_samples: float = 0.0, iterations: int = 20,
-             min_coherence: float = 0.9) -> dict:
+             min_coherence: float = 0.9, reference=None) -> dict:
     """Identify a rational plant from a valve command and a measured force.
 
     Parameters
@@ -228,7 +226,7 @@ def identify(command, force, rate_hz: float, orders=(2, 6), band_hz=(0.5, 100.0)
     command, force : array_like
         Valve command [V] and force [N] at ``rate_hz``.
     orders : (int, int)
-        Numerator and denominator orders (Eqn 3.1 is 2/6).
+        Numerator and denominator orders (the paper's Eqn 3.1 is 2/6).
     band_hz : (float, float)
         Band fitted [Hz] (the excited band).
     nperseg : int or None
@@ -237,13 +235,16 @@ def identify(command, force, rate_hz: float, orders=(2, 6), band_hz=(0.5, 100.0)
         Lead of the recorded force against the continuous plant (module docstring).
     min_coherence : float
         FRF points below this coherence are not fitted.
+    reference : python-control LTI or None
+        A plant to compare the fit and the FRF with (None: no comparison).
 
     Returns
     -------
     dict
         ``fit`` (TransferFunction), ``f``, ``H`` (timing-corrected), ``coherence``, ``band``
-        mask, ``errors_vs_eqn31`` ({f: gain_error_db, phase_error_deg}) and
-        ``fit_vs_frf`` (max gain [dB] and phase [deg] error over the fitted band).
+        mask, ``fit_vs_frf`` (max gain [dB] and phase [deg] error over the fitted band) and,
+        with a ``reference``, ``errors_vs_reference`` and ``frf_vs_reference`` ({f [Hz]:
+        gain_error_db, phase_error_deg} at :data:`REPORT_FREQUENCIES_HZ`).
     """
     x, y = _check_record(command, force, rate_hz)
     if nperseg is None:
@@ -257,13 +258,15 @@ def identify(command, force, rate_hz: float, orders=(2, 6), band_hz=(0.5, 100.0)
     weights = np.sqrt(coh[band]) / np.abs(H[band])       # relative error, coherence-weighted
     fit = fit_rational(f[band], H[band], orders[0], orders[1], weights, iterations)
     r = fit(2j * np.pi * f[band]) / H[band]
-    return {"fit": fit, "f": f, "H": H, "coherence": coh, "band": band,
-            "rate_hz": float(rate_hz), "orders": tuple(orders), "lead_samples": lead_samples,
-            "stable": bool(np.all(np.real(ct.poles(fit)) < 0)),
-            "errors_vs_eqn31": compare(fit, plant_tf()),
-            "frf_vs_eqn31": compare(_Interp(f, H), plant_tf()),
-            "fit_vs_frf": {"max_gain_error_db": float(np.max(np.abs(20 * np.log10(np.abs(r))))),
-                           "max_phase_error_deg": float(np.max(np.abs(np.degrees(np.angle(r)))))}}
+    out = {"fit": fit, "f": f, "H": H, "coherence": coh, "band": band,
+           "rate_hz": float(rate_hz), "orders": tuple(orders), "lead_samples": lead_samples,
+           "stable": bool(np.all(np.real(ct.poles(fit)) < 0)),
+           "fit_vs_frf": {"max_gain_error_db": float(np.max(np.abs(20 * np.log10(np.abs(r))))),
+                          "max_phase_error_deg": float(np.max(np.abs(np.degrees(np.angle(r)))))}}
+    if reference is not None:
+        out["errors_vs_reference"] = compare(fit, reference)
+        out["frf_vs_reference"] = compare(_Interp(f, H), reference)
+    return out
 
 
 class _Interp:
@@ -308,7 +311,7 @@ def save_record(path, command, force) -> Path:
     return path
 
 
-def load_record(path, rate_hz: float = CONTROL_RATE_HZ):
+def load_record(path, rate_hz: float):
     """Read a recorded test: CSV with columns ``command`` and ``force`` (any others are
     ignored) or NPZ with those keys. Raises :class:`IdentificationError` naming the problem."""
     path = Path(path)
@@ -336,153 +339,3 @@ def load_record(path, rate_hz: float = CONTROL_RATE_HZ):
             raise IdentificationError(f"{path}: {exc}") from None
         x, y = data[:, 0], data[:, 1]
     return _check_record(x, y, rate_hz, where=str(path))
-
-
-def write_outputs(result: dict, out) -> dict[str, Path]:
-    """Write ``frf_fit.png``, ``plant_fit.json``, ``plant_fit.txt`` (plain coefficients) and
-    ``plant_ss.json`` (balanced ZOH state space in the ``controllers.realization`` file format,
-    readable by :meth:`~controllers.force_controller.ForceController.load`)."""
-    from .realization import StateSpaceFilter
-    from .force_controller import ForceController
-
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    fit = result["fit"]
-    num, den = [float(c) for c in fit.num[0][0]], [float(c) for c in fit.den[0][0]]
-    paths = {"png": _figure(result, out / "frf_fit.png"), "json": out / "plant_fit.json",
-             "txt": out / "plant_fit.txt", "ss": out / "plant_ss.json"}
-    data = {"method": "H1 Welch FRF + iterated Sanathanan-Koerner least squares",
-            "input": "valve command [V]", "output": "force [N]", "num": num, "den": den,
-            "orders": list(result["orders"]), "rate_hz": result["rate_hz"],
-            "lead_samples": result["lead_samples"], "stable": result["stable"],
-            "errors_vs_eqn31": {str(k): v for k, v in result["errors_vs_eqn31"].items()},
-            "fit_vs_frf": result["fit_vs_frf"]}
-    paths["json"].write_text(json.dumps(data, indent=1))
-    paths["txt"].write_text(
-        "# identified plant: valve command [V] -> force [N], coefficients highest power "
-        "first\n# (H1 FRF + Sanathanan-Koerner fit; cf. paper Eqn 3.1)\n"
-        f"num = {', '.join(f'{c:.10g}' for c in num)}\n"
-        f"den = {', '.join(f'{c:.10g}' for c in den)}\n")
-    ForceController(StateSpaceFilter.from_lti(fit, result["rate_hz"], "zoh"),
-                    name="identified plant (ZOH)").save(paths["ss"])
-    return paths
-
-
-def _figure(result: dict, path: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    f, H, band = result["f"], result["H"], result["band"]
-    ff = np.logspace(np.log10(max(f[1], 0.1)), np.log10(f[-1] / 2), 600)
-    fig, (ag, ap) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
-    ag.semilogx(f[1:], 20 * np.log10(np.abs(H[1:])), ".", ms=2, color="0.6", label="FRF (H1)")
-    ap.semilogx(f[1:], np.degrees(np.angle(H[1:])), ".", ms=2, color="0.6")
-    for sys, label, style in ((result["fit"], "SK fit", "-"), (plant_tf(), "Eqn 3.1", "--")):
-        h = sys(2j * np.pi * ff)
-        ag.semilogx(ff, 20 * np.log10(np.abs(h)), style, label=label)
-        ap.semilogx(ff, np.degrees(np.angle(h)), style)
-    fb = f[band]
-    for ax in (ag, ap):
-        ax.axvspan(fb.min(), fb.max(), color="C2", alpha=0.07)
-        ax.grid(True, which="both", alpha=0.3)
-    ag.set_ylabel("gain [dB re 1 N/V]")
-    ap.set_ylabel("phase [deg]")
-    ap.set_xlabel("frequency [Hz]")
-    ag.set_title("valve command to force: white-noise FRF and rational fit")
-    ag.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
-
-
-def format_errors(result: dict) -> str:
-    lines = ["f [Hz]   fit-Eqn3.1 gain [dB] / phase [deg]   FRF-Eqn3.1 gain [dB] / phase [deg]"]
-    for fr, e in result["errors_vs_eqn31"].items():
-        g = result["frf_vs_eqn31"][fr]
-        lines.append(f"{fr:6g}   {e['gain_error_db']:+10.3f} / {e['phase_error_deg']:+7.2f}"
-                     f"           {g['gain_error_db']:+10.3f} / {g['phase_error_deg']:+7.2f}")
-    return "\n".join(lines)
-
-
-# ---- command line (moves to sstt_mj.cli) ---------------------------------------------------
-def _virtual_actuator(rate_hz: float):
-    from sstt_mj.lab.identification import virtual_actuator
-
-    return virtual_actuator(rate_hz)
-
-
-def _mujoco_rig_plant(config, rate_hz: float):
-    from sstt_mj.lab.identification import mujoco_rig_plant
-
-    return mujoco_rig_plant(config, rate_hz)
-
-
-def _ints(text):
-    try:
-        n, d = (int(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected NUM,DEN orders, got {text!r}")
-    return n, d
-
-
-def add_identify_parser(subparsers) -> argparse.ArgumentParser:
-    """Add ``sstt identify`` to an argparse ``subparsers`` object."""
-    p = subparsers.add_parser("identify", help="white-noise system identification of the "
-                                               "actuator (paper Section 3.3)")
-    src = p.add_mutually_exclusive_group(required=True)
-    src.add_argument("--virtual", action="store_true",
-                     help="test the virtual fixed-base actuator (Eqn 3.1 at 4 kHz)")
-    src.add_argument("--file", type=Path, help="recorded test: CSV (columns command,force) "
-                                               "or NPZ (keys command, force)")
-    p.add_argument("--rig", choices=["actuator", "mujoco"], default="actuator",
-                   help="virtual test on the actuator model alone (default) or on the "
-                        "MuJoCo rig with its table at rest (valve command in, load cell out)")
-    p.add_argument("--config", type=Path,
-                   help="with --rig mujoco: TOML configuration of the rig (e.g. a mount "
-                        "stiffness or friction to see what identification makes of them)")
-    p.add_argument("--rate", type=float, default=CONTROL_RATE_HZ, help="sample rate [Hz]")
-    p.add_argument("--duration", type=float, default=60.0, help="virtual test length [s]")
-    p.add_argument("--rms", type=float, default=1.0, help="virtual test command RMS [V]")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--orders", type=_ints, default=(2, 6), help="NUM,DEN (default 2,6)")
-    p.add_argument("--lead", type=float, default=None,
-                   help="force lead in samples (default: 0.5 virtual, 0 file)")
-    p.add_argument("--out", type=Path, default=Path("identify"), help="output folder")
-    p.set_defaults(func=cmd_identify)
-    return p
-
-
-def cmd_identify(args) -> int:
-    """Run the identification; print the fit beside Eqn 3.1; write the files to ``--out``."""
-    rate = float(args.rate)
-    try:
-        if args.virtual:
-            rig = getattr(args, "rig", "actuator")
-            plant = (_mujoco_rig_plant(getattr(args, "config", None), rate) if rig == "mujoco"
-                     else _virtual_actuator(rate))
-            x, y = white_noise_test(plant, args.duration, rate, rms_v=args.rms,
-                                    seed=args.seed)
-            lead = 0.5 if args.lead is None else args.lead
-            source = "MuJoCo rig (table at rest)" if rig == "mujoco" else "virtual actuator"
-        else:
-            x, y = load_record(args.file, rate)
-            lead, source = 0.0 if args.lead is None else args.lead, str(args.file)
-        result = identify(x, y, rate, orders=tuple(args.orders), lead_samples=lead)
-    except IdentificationError as exc:
-        print(f"sstt: error: {exc}")
-        return 2
-    fit = result["fit"]
-    print(f"identified from {source}: {len(x)} samples at {rate:g} Hz, orders "
-          f"{result['orders']}, lead {lead:g} samples, stable: {result['stable']}")
-    print(f"fit: num = {np.array2string(fit.num[0][0], precision=4)}")
-    print(f"     den = {np.array2string(fit.den[0][0], precision=4)}")
-    print(format_errors(result))
-    e = result["fit_vs_frf"]
-    print(f"fit vs FRF over the band: max {e['max_gain_error_db']:.3f} dB, "
-          f"{e['max_phase_error_deg']:.2f} deg")
-    for p in write_outputs(result, args.out).values():
-        print(f"wrote {p}")
-    return 0

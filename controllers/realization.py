@@ -9,10 +9,10 @@ polynomial coefficients are never used at run time.
 
 from __future__ import annotations
 
-
 import control as ct
 import numpy as np
 import scipy.linalg
+
 
 def balanced_ss(sys) -> ct.StateSpace:
     """A state-space realisation of ``sys`` balanced by a diagonal similarity transform."""

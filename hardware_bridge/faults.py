@@ -2,7 +2,7 @@
 
 :class:`FaultProxy` sits between host and target and can drop, duplicate, corrupt (one bit
 flipped), truncate or hold back (reorder) chosen datagrams in either direction.
-:class:`EmulatorProcess` starts ``python -m hardware_bridge.cli rig-emulator`` and reads the
+:class:`EmulatorProcess` starts ``python -m sstt_mj.cli rig-emulator`` and reads the
 port it listens on. Both only ever use 127.0.0.1 and stop by themselves.
 """
 
@@ -105,13 +105,13 @@ def _udp() -> socket.socket:
 
 
 class EmulatorProcess:
-    """``python -m hardware_bridge.cli rig-emulator --peer PEER ARGS`` on loopback.
+    """``python -m sstt_mj.cli rig-emulator --peer PEER ARGS`` on loopback.
 
     ``address`` is where it listens (read from its first line of output).
     """
 
     def __init__(self, peer, args=(), start_timeout_s: float = 60.0):
-        cmd = [sys.executable, "-m", "hardware_bridge.cli", "rig-emulator",
+        cmd = [sys.executable, "-m", "sstt_mj.cli", "rig-emulator",
                "--peer", f"{peer[0]}:{peer[1]}", "--bind", LOOPBACK, *map(str, args)]
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                      text=True)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sstt_mj.paper_case import controller_tf
+from sstt_mj.paper_case import controller_tf, plant_tf
 from controllers.realization import StateSpaceFilter
 from controllers.force_controller import ForceController, PassThrough
 
@@ -116,11 +116,16 @@ def build_loop(cfg: RunConfig, building: ShearBuilding) -> CouplingLoop:
     compensator = None
     if cfg.compensator.kind != "none":
         from controllers.compensators import build_compensator
+        from controllers.models import closed_loop_tf
 
         if itf.delay_steps == 0:
             raise ConfigError("compensator: there is no lag to compensate with "
                               "interface.delay_steps = 0")
-        compensator = build_compensator(cfg, it.dt_s)
+        c = cfg.compensator
+        T = (1.0 if itf.model == "ideal" else closed_loop_tf(
+            plant_tf(), controller_tf(itf.controller_reading, den=itf.controller_den or None)))
+        compensator = build_compensator(c.kind, it.dt_s, T, cfg.structure.first_frequency_hz,
+                                        c.order, c.delay_s, c.rolloff_hz, c.forgetting)
     return CouplingLoop(rig, controller, comp, it.substeps, itf.delay_steps,
                         it.divergence_limit_m, compensator)
 

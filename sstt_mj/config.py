@@ -17,9 +17,8 @@ from typing import Any
 
 import tomli_w
 
+from controllers.compensators import KINDS as COMPENSATORS
 from sstt_mj import paper_case as paper
-from sstt_mj.paper_case import CMS_MASS_KG, FORCE_CAPACITY_N, READINGS, STROKE_LIMIT_M
-
 from sstt_mj.structure.building import DAMPING_MODELS
 
 
@@ -133,17 +132,14 @@ class InterfaceConfig:
         _check(self.delay_steps in (0, 1), f"{w}.delay_steps", "must be 0 or 1")
         _check(not (self.delay_steps == 0 and self.model != "ideal"), f"{w}.delay_steps",
                "0 (no lag) needs model = 'ideal'")
-        _check(self.controller_reading in READINGS, f"{w}.controller_reading",
-               f"must be one of {sorted(READINGS)}")
+        _check(self.controller_reading in paper.READINGS, f"{w}.controller_reading",
+               f"must be one of {sorted(paper.READINGS)}")
         _check(self.discretization in ("tustin", "zoh"), f"{w}.discretization",
                "must be 'tustin' or 'zoh'")
         _check(self.command_limit_v >= 0, f"{w}.command_limit_v", "must be >= 0")
         _check(0 <= self.added_delay_s <= 1.0, f"{w}.added_delay_s", "must be in [0, 1] s")
         _check(all(math.isfinite(c) for c in self.controller_den), f"{w}.controller_den",
                "coefficients must be finite")
-
-
-COMPENSATORS = ("none", "polynomial", "feedforward", "adaptive")
 
 
 @dataclass(frozen=True)
@@ -173,9 +169,9 @@ class CompensatorConfig:
 
 @dataclass(frozen=True)
 class CmsConfig:
-    mass_kg: float = CMS_MASS_KG
-    stroke_limit_m: float = STROKE_LIMIT_M
-    force_capacity_n: float = FORCE_CAPACITY_N
+    mass_kg: float = paper.CMS_MASS_KG
+    stroke_limit_m: float = paper.STROKE_LIMIT_M
+    force_capacity_n: float = paper.FORCE_CAPACITY_N
 
     def validate(self) -> None:
         for name in ("mass_kg", "stroke_limit_m", "force_capacity_n"):

@@ -179,6 +179,6 @@ def test_emulator_refuses_bad_arguments(bad):
     import sys
 
     args = ["--peer", "127.0.0.1:9"] + bad.split()
-    p = subprocess.run([sys.executable, "-m", "hardware_bridge.cli", "rig-emulator", *args,
+    p = subprocess.run([sys.executable, "-m", "sstt_mj.cli", "rig-emulator", *args,
                         "--idle-timeout", "1"], capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and ("error" in p.stderr)

@@ -5,13 +5,14 @@ import pytest
 
 from controllers import compensators as C
 from controllers.models import closed_loop_tf
-from sstt_mj.paper_case import controller_tf, plant_tf
+from sstt_mj.paper_case import FIRST_FREQUENCY_HZ, controller_tf, plant_tf
 from sstt_mj import assemble as simulation
 from sstt_mj.config import RunConfig
 from sstt_mj.metrics import summarize
 from sstt_mj.structure.entire import entire_response
 
 DT = 1e-3
+F1 = FIRST_FREQUENCY_HZ
 T = closed_loop_tf(plant_tf(), controller_tf("corrected"))
 
 
@@ -35,7 +36,7 @@ def test_feedforward_then_closed_loop_reproduces_a_band_limited_input():
     import control as ct
     import scipy.signal
 
-    ff = C.ModelFeedforward(T, DT, rolloff_hz=100.0)
+    ff = C.ModelFeedforward(T, DT, rolloff_hz=100.0, f_ref_hz=F1)
     assert ff.reflected_zeros == 0
     rng = np.random.default_rng(0)
     sos = scipy.signal.butter(6, 10.0, fs=1 / DT, output="sos")
@@ -86,19 +87,29 @@ def test_adaptive_converges_to_a_pure_delay():
     assert np.sqrt(np.mean(err**2)) / np.sqrt(np.mean(R**2)) < 0.03
 
 
-def test_build_compensator_from_config():
-    cfg = RunConfig()
-    assert C.build_compensator(cfg, DT) is None
-    p = C.build_compensator(cfg.replace(compensator={"kind": "polynomial"}), DT)
+def test_build_compensator_from_physical_arguments():
+    assert C.build_compensator("none", DT, T, F1) is None
+    p = C.build_compensator("polynomial", DT, T, F1)
     assert p.delay_s == pytest.approx(C.path_delay_s(T, DT, 2.5))
     assert p.delay_s * 1e3 == pytest.approx(26.5, abs=0.2)      # 26.0 loop + 0.5 hold
-    f = C.build_compensator(cfg.replace(compensator={"kind": "feedforward",
-                                                     "rolloff_hz": 100.0}), DT, T)
+    f = C.build_compensator("feedforward", DT, T, F1, rolloff_hz=100.0)
     assert isinstance(f, C.ModelFeedforward)
-    a = C.build_compensator(cfg.replace(compensator={"kind": "adaptive"}), DT)
+    a = C.build_compensator("adaptive", DT, T, F1)
     assert a.tau == pytest.approx(p.delay_s)
-    ideal = cfg.replace(interface={"model": "ideal"}, compensator={"kind": "polynomial"})
-    assert C.build_compensator(ideal, DT).delay_s == pytest.approx(DT)
+    assert C.build_compensator("polynomial", DT, 1.0, F1).delay_s == pytest.approx(DT)
+    with pytest.raises(ValueError, match="unknown compensator kind 'smith'"):
+        C.build_compensator("smith", DT, T, F1)
+
+
+def test_the_run_builds_the_compensator_its_configuration_names():
+    """assemble passes the configuration's compensator section on unchanged: the loop's
+    compensator steps bit for bit like one built here from the same physical arguments."""
+    cfg = RunConfig().replace(compensator={"kind": "feedforward", "order": 3,
+                                           "rolloff_hz": 80.0})
+    built = simulation.build_loop(cfg, simulation.building_from(cfg)).compensator
+    mine = C.build_compensator("feedforward", DT, T, F1, order=3, rolloff_hz=80.0)
+    x = np.sin(np.arange(500) * 0.05) * 100.0
+    assert [built.step(v, 0.0) for v in x] == [mine.step(v, 0.0) for v in x]
 
 
 @pytest.fixture(scope="module")
@@ -109,10 +120,9 @@ def default_case():
     return cfg, building, simulation.physics_samples(motion, DT, 4)
 
 
-def _top_disp_error(case, comp):
+def _top_disp_error(case, compensator: dict):
     cfg, building, ag = case
-    loop = simulation.build_loop(cfg, building)
-    loop.compensator = comp
+    loop = simulation.build_loop(cfg.replace(compensator=compensator), building)
     H = loop.run(ag, DT)
     entire = entire_response(building, H.ground_accel, DT)
     return summarize(entire, H, DT, 0.078)["rms_error_percent"]["top"]["displacement"]
@@ -121,14 +131,12 @@ def _top_disp_error(case, comp):
 def test_each_compensator_reduces_the_top_floor_error(default_case):
     """20 s of the embedded default motion, paper CMS. Measured (2 cores, this commit):
     none 15.43 %, polynomial 1.51 %, feedforward (100 Hz roll-off) 0.16 %, adaptive 1.80 %."""
-    cfg = default_case[0]
-    none = _top_disp_error(default_case, None)
+    none = _top_disp_error(default_case, {"kind": "none"})
     assert none == pytest.approx(15.43, abs=0.1)
     kinds = {"polynomial": {}, "feedforward": {"rolloff_hz": 100.0}, "adaptive": {}}
     got = {}
     for kind, extra in kinds.items():
-        comp = C.build_compensator(cfg.replace(compensator={"kind": kind, **extra}), DT, T)
-        got[kind] = _top_disp_error(default_case, comp)
+        got[kind] = _top_disp_error(default_case, {"kind": kind, **extra})
     assert got["polynomial"] < 2.0
     assert got["feedforward"] < 0.3
     assert got["adaptive"] < 2.5

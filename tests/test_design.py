@@ -1,19 +1,18 @@
 """Closed-loop design numbers of the CMS force loop (controllers.design)."""
 
-import argparse
-
 import numpy as np
 import pytest
 
 from controllers import design
 from controllers.analysis import bandwidth_hz
-from sstt_mj.paper_case import CONTROL_RATE_HZ
+from sstt_mj.cli import main
+from sstt_mj.paper_case import CONTROL_RATE_HZ, controller_tf, plant_tf
 
 HALF_SAMPLE_S = 0.5 / CONTROL_RATE_HZ
 
 
 def _responses(f):
-    T, Td, L = design.loops("corrected")
+    T, Td, L = design.loops(plant_tf(), controller_tf("corrected"), CONTROL_RATE_HZ)
     s = 2j * np.pi * f
     return T(s), Td(s), L(s)
 
@@ -44,7 +43,7 @@ def test_discrete_loop_matches_continuous_up_to_30hz():
 
 @pytest.mark.parametrize("reading", ["corrected", "literal"])
 def test_bandwidth_equals_dense_grid_search(reading):
-    T, Td, _ = design.loops(reading)
+    T, Td, _ = design.loops(plant_tf(), controller_tf(reading), CONTROL_RATE_HZ)
     for sys in (T, Td):
         f = np.linspace(1e-3, 10.0, 100_001)             # 0.1 mHz grid
         g = np.abs(sys(2j * np.pi * f))
@@ -54,7 +53,7 @@ def test_bandwidth_equals_dense_grid_search(reading):
 
 
 def test_design_report_numbers():
-    r = design.design_report("corrected")
+    r = design.design_report(plant_tf(), controller_tf("corrected"), CONTROL_RATE_HZ)
     assert r["stable"]
     assert 7 < r["bandwidth_3db_hz"] < 9               # not the paper's 20 Hz
     assert r["delay_2p5hz_ms"] == pytest.approx(26.0, abs=0.5)
@@ -63,10 +62,7 @@ def test_design_report_numbers():
 
 
 def test_cmd_design_writes_png(tmp_path, capsys):
-    p = argparse.ArgumentParser()
-    design.add_design_parser(p.add_subparsers())
-    args = p.parse_args(["design", "--out", str(tmp_path), "--den", "1,344,53394,795600,0"])
-    assert design.cmd_design(args) == 0
+    assert main(["design", "--out", str(tmp_path), "--den", "1,344,53394,795600,0"]) == 0
     png = tmp_path / "bode.png"
     assert png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"
     out = capsys.readouterr().out

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from sstt_mj.config import RunConfig
-from sstt_mj.lab.force_test import add_force_test_parser, cmd_force_test, run_force_test
+from sstt_mj.cli.lab import add_force_test_parser, cmd_force_test
+from sstt_mj.lab.force_test import run_force_test
 from sstt_mj.experimental.mujoco_rig import mount_effective_mass
 
 F, FREQ = 89.0, 6.0

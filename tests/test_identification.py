@@ -1,6 +1,5 @@
 """White-noise identification of the actuator (controllers.identification, paper Sec. 3.3)."""
 
-import argparse
 import json
 
 import control as ct
@@ -8,6 +7,7 @@ import numpy as np
 import pytest
 
 from controllers import identification as ident
+from sstt_mj.cli import main
 from sstt_mj.paper_case import CONTROL_RATE_HZ, plant_tf
 from sstt_mj.experimental.actuator import IdentifiedActuator, PistonAtRest
 
@@ -62,12 +62,9 @@ def test_recorded_file_round_trip(virtual_test, tmp_path, suffix):
     x, y = virtual_test
     path = ident.save_record(tmp_path / f"rec{suffix}", x, y)
     direct = ident.identify(x, y, RATE, lead_samples=0.5)
-    p = argparse.ArgumentParser()
-    ident.add_identify_parser(p.add_subparsers())
     out = tmp_path / "out"
-    args = p.parse_args(["identify", "--file", str(path), "--rate", str(RATE), "--lead",
-                         "0.5", "--out", str(out)])
-    assert ident.cmd_identify(args) == 0
+    assert main(["identify", "--file", str(path), "--rate", str(RATE), "--lead", "0.5",
+                 "--out", str(out)]) == 0
     data = json.loads((out / "plant_fit.json").read_text())
     np.testing.assert_allclose(data["num"], direct["fit"].num[0][0], rtol=1e-9)
     np.testing.assert_allclose(data["den"], direct["fit"].den[0][0], rtol=1e-9)
@@ -81,30 +78,28 @@ def test_malformed_files(tmp_path):
     bad = tmp_path / "cols.csv"
     bad.write_text("cmd,force\n" + "1,2\n" * 5000)
     with pytest.raises(ident.IdentificationError, match="missing columns \\['command'\\]"):
-        ident.load_record(bad)
+        ident.load_record(bad, RATE)
     nan = tmp_path / "nan.csv"
     rows = ["0.1,0.2"] * 5000
     rows[1234] = "nan,0.2"
     nan.write_text("command,force\n" + "\n".join(rows))
     with pytest.raises(ident.IdentificationError, match="command is not finite at sample 1234"):
-        ident.load_record(nan)
+        ident.load_record(nan, RATE)
     short = tmp_path / "short.npz"
     np.savez(short, command=np.ones(100), force=np.ones(100))
     with pytest.raises(ident.IdentificationError, match="too short"):
-        ident.load_record(short)
+        ident.load_record(short, RATE)
     nokey = tmp_path / "nokey.npz"
     np.savez(nokey, command=np.ones(10000))
     with pytest.raises(ident.IdentificationError, match="missing arrays \\['force'\\]"):
-        ident.load_record(nokey)
+        ident.load_record(nokey, RATE)
     text = tmp_path / "text.csv"
     text.write_text("command,force\n" + "1,2\n" * 5000 + "1,abc\n")
     with pytest.raises(ident.IdentificationError, match="text.csv"):
-        ident.load_record(text)
+        ident.load_record(text, RATE)
 
 
 def test_cli_error_exit_code(tmp_path, capsys):
-    p = argparse.ArgumentParser()
-    ident.add_identify_parser(p.add_subparsers())
-    args = p.parse_args(["identify", "--file", str(tmp_path / "none.csv")])
-    assert ident.cmd_identify(args) == 2
-    assert "sstt: error:" in capsys.readouterr().out
+    assert main(["identify", "--file", str(tmp_path / "none.csv")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("sstt: error:") and "none.csv" in err and "Traceback" not in err

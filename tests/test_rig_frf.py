@@ -6,7 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from sstt_mj.lab.frf import REPORT_FREQUENCIES_HZ, add_rig_frf_parser, cmd_rig_frf, measure
+from sstt_mj.cli.lab import add_rig_frf_parser, cmd_rig_frf
+from sstt_mj.lab.frf import REPORT_FREQUENCIES_HZ, measure
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,8 @@ import pandas as pd
 import pytest
 
 from sstt_mj.config import RunConfig
-from sstt_mj.sweep.runner import add_parser, cmd_sweep, load_spec, run_point, run_sweep
+from sstt_mj.cli.sweep import add_parser, cmd_sweep
+from sstt_mj.sweep.runner import load_spec, run_point, run_sweep
 from sstt_mj.sweep.maps import make_maps
 
 STRONG_DEN = [0.1, 34.4, 5.3394e3, 7.956e4, 0.0]
@@ -115,7 +116,7 @@ motion = { duration_s = 5.0 }
 "cms.mass_kg" = [30.0, 50.0, 70.0, 90.0, 110.0, 130.0]
 """)
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "sstt_mj.sweep.runner", str(spec), "--out",
+    proc = subprocess.Popen([sys.executable, "-m", "sstt_mj.cli", "sweep", str(spec), "--out",
                              str(out), "--workers", "1", "--quiet"],
                             start_new_session=True, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)

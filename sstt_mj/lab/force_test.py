@@ -3,7 +3,7 @@
 A sine reference (89 N at 6 Hz in the paper) drives the force loop ``reference ->
 controller (Eqn 3.2) -> actuator (Eqn 3.1) -> load cell`` at 4 kHz with the shake table held
 at rest (ideal table, zero acceleration) and the experimental floors as configured. The
-controller is the one the coupling loop runs (``simulation.build_loop(cfg, ...).controller``),
+controller is the one the coupling loop runs (``assemble.build_loop(cfg, ...).controller``),
 the rig is :class:`~sstt_mj.experimental.mujoco_rig.MuJoCoRig` with the configured plant mismatches
 (mount flexibility, seal friction, load-cell noise, extra command delay), and the loop is
 :class:`~sstt_mj.coupling.force_loop.ForceLoop`, the one the coupling loop runs.
@@ -27,7 +27,6 @@ Drift of the free mass
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
@@ -39,6 +38,7 @@ from sstt_mj.paper_case import controller_tf, plant_tf
 from controllers.realization import discretize
 
 from sstt_mj.config import RunConfig
+from sstt_mj.coupling.force_loop import ForceLoop
 from sstt_mj.coupling.force_loop import ForceLoop
 
 
@@ -73,7 +73,8 @@ def analytical(cfg: RunConfig, f_hz: float) -> dict:
     itf, it = cfg.interface, cfg.integration
     rate = it.substeps / it.dt_s
     den = itf.controller_den or None
-    T, Td, _ = loops(itf.controller_reading, den, rate, itf.discretization)
+    T, Td, _ = loops(plant_tf(), controller_tf(itf.controller_reading, den=den), rate,
+                     itf.discretization)
     d = int(round(itf.added_delay_s * rate))
     Pd = discretize(plant_tf(), rate, "zoh")
     Cd = discretize(controller_tf(itf.controller_reading, den=den), rate, itf.discretization)
@@ -182,6 +183,7 @@ def run_force_test(cfg: RunConfig | None = None, amplitude_n: float = 89.0,
                          "mass_trend_m_per_s": mfit["trend"],
                          "free_mass_closed_form_m": closed_form,
                          "mass_start_velocity_m_s": float(v0),
+                         "mass_start_velocity_m_s": float(v0),
                          "stroke_limit_m": cfg.cms.stroke_limit_m},
         "controller": getattr(ctrl, "name", "?"),
         "force_clamped_samples": int(rig.actuator.clamped_samples),
@@ -273,42 +275,3 @@ def write_outputs(result: dict, out) -> dict:
     paths = {"png": figure(result, out / "force_test.png"), "json": out / "force_test.json"}
     paths["json"].write_text(json.dumps(result["summary"], indent=1))
     return paths
-
-
-# ---- command line -------------------------------------------------------------------------------
-def add_force_test_parser(subparsers) -> argparse.ArgumentParser:
-    """Add ``sstt force-test`` to an argparse ``subparsers`` object."""
-    p = subparsers.add_parser("force-test", help="the paper's sine force-tracking test "
-                                                 "(Section 5, Fig. 7) on the MuJoCo rig")
-    p.add_argument("--config", type=Path, help="TOML configuration (structure, controller, rig)")
-    p.add_argument("--amplitude", type=float, default=89.0, help="reference amplitude [N]")
-    p.add_argument("--frequency", type=float, default=6.0, help="reference frequency [Hz]")
-    p.add_argument("--duration", type=float, default=5.0, help="test length [s]")
-    p.add_argument("--steady-from", type=float, default=1.0,
-                   help="start of the fitted steady part [s]")
-    p.add_argument("--mount-stiffness", type=float, help="actuator mount stiffness [N/m]")
-    p.add_argument("--friction", type=float, help="piston seal Coulomb friction [N]")
-    p.add_argument("--force-noise", type=float, help="load-cell noise RMS [N]")
-    p.add_argument("--added-delay", type=float, help="extra command delay [s]")
-    p.add_argument("--load-cell", choices=["piston", "mount"],
-                   help="load cell in line with the piston (default) or at the flexible mount")
-    p.add_argument("--out", type=Path, default=Path("force_test"), help="output folder")
-    p.set_defaults(func=cmd_force_test)
-    return p
-
-
-def cmd_force_test(args) -> int:
-    """Run the test, print the numbers, write ``force_test.png`` and ``force_test.json``."""
-    cfg = RunConfig.load(args.config) if args.config else RunConfig()
-    rig = {k: v for k, v in (("mount_stiffness_n_per_m", args.mount_stiffness),
-                             ("piston_friction_n", args.friction),
-                             ("force_noise_rms_n", args.force_noise),
-                             ("load_cell", args.load_cell)) if v is not None}
-    itf = {} if args.added_delay is None else {"added_delay_s": args.added_delay}
-    cfg = cfg.replace(rig=dict(rig, kind="mujoco"), interface=itf)
-    result = run_force_test(cfg, args.amplitude, args.frequency, args.duration,
-                            args.steady_from)
-    print(format_summary(result["summary"]))
-    for p in write_outputs(result, args.out).values():
-        print(f"wrote {p}")
-    return 0

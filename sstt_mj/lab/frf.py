@@ -20,14 +20,13 @@ without end stops; the stroke it would need is reported.
 
 from __future__ import annotations
 
-import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 import scipy.signal
 
 from controllers.design import loops
+from sstt_mj.paper_case import controller_tf, plant_tf
 
 from sstt_mj.config import RunConfig
 from sstt_mj.coupling.force_loop import ForceLoop
@@ -88,8 +87,8 @@ def measure(cfg: RunConfig | None = None, duration_s: float = 60.0, rms_n: float
     _, coh = scipy.signal.coherence(r, y, fs=rate, nperseg=nper)
     H = pry / np.where(prr > 0, prr, np.inf)
     itf = cfg.interface
-    T, Td, _ = loops(itf.controller_reading, itf.controller_den or None, rate,
-                     itf.discretization)
+    T, Td, _ = loops(plant_tf(), controller_tf(itf.controller_reading, den=itf.controller_den
+                                               or None), rate, itf.discretization)
     s = 2j * np.pi * f
     out = {"f": f, "H": H, "coherence": coh, "T": T(s), "Td": Td(s), "rate_hz": rate,
            "duration_s": duration_s, "rms_n": rms_n, "band_hz": tuple(band_hz),
@@ -163,34 +162,3 @@ def figure(result: dict, path) -> Path:
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
-
-
-def add_rig_frf_parser(subparsers) -> argparse.ArgumentParser:
-    """Add ``sstt rig-frf`` to an argparse ``subparsers`` object."""
-    p = subparsers.add_parser("rig-frf", help="closed-loop FRF of the force loop measured "
-                                              "on the MuJoCo rig (noise test, Welch H1)")
-    p.add_argument("--config", type=Path, help="TOML configuration (rig, controller)")
-    p.add_argument("--duration", type=float, default=60.0, help="test length [s]")
-    p.add_argument("--rms", type=float, default=200.0, help="reference RMS [N]")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", type=Path, default=Path("rig_frf"), help="output folder")
-    p.set_defaults(func=cmd_rig_frf)
-    return p
-
-
-def cmd_rig_frf(args) -> int:
-    """Measure, print the errors at 0.5-30 Hz, write ``rig_frf.png`` and ``rig_frf.json``."""
-    cfg = RunConfig.load(args.config) if args.config else None
-    result = measure(cfg, args.duration, args.rms, seed=args.seed)
-    print(format_errors(result))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    png = figure(result, out / "rig_frf.png")
-    js = out / "rig_frf.json"
-    js.write_text(json.dumps({k: result[k] for k in ("duration_s", "rms_n", "band_hz",
-                                                     "segment_s", "rate_hz", "peak_stroke_m",
-                                                     "mujoco_warnings")}
-                             | {"errors": {str(k): v for k, v in result["errors"].items()}},
-                             indent=1))
-    print(f"wrote {png}\nwrote {js}")
-    return 0

@@ -24,7 +24,6 @@ folder skips the points already done. See ``docs/sweeps.md``.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import hashlib
 import itertools
@@ -548,58 +547,3 @@ def run_sweep(spec_path, out=None, workers: int | None = None, backend: str = "l
     for m in maps:
         log(f"  map: {m}")
     return SweepReport(out, len(spec.points), skipped, ran, counts, results, maps)
-
-
-# ---- command line -----------------------------------------------------------------------
-def add_parser(subparsers) -> argparse.ArgumentParser:
-    """Add the ``sweep`` subcommand to an argparse ``subparsers`` object."""
-    p = subparsers.add_parser("sweep", help="run a parameter study from a TOML spec",
-                              description="Run every point of a sweep spec; resumable.")
-    p.add_argument("spec", type=Path, help="sweep spec (TOML: [base], [grid], [[points]])")
-    p.add_argument("--out", type=Path, help="output folder (default: runs/sweep_<spec stem>)")
-    p.add_argument("--workers", type=int, default=None,
-                   help="worker processes (default: os.cpu_count())")
-    p.add_argument("--dask", action="store_true",
-                   help="run on a dask.distributed LocalCluster of --workers processes")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="run on an existing Dask cluster (e.g. tcp://host:8786)")
-    p.add_argument("--retry-errors", action="store_true",
-                   help="run again the points recorded with status 'error'")
-    p.add_argument("--map", metavar="X,Y", help="the two swept fields of the maps")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd_sweep)
-    return p
-
-
-def cmd_sweep(args) -> int:
-    """Run ``sstt sweep``; 0 when every point is recorded (whatever its status), 2 on a
-    bad spec or option."""
-    try:
-        map_fields = None
-        if args.map:
-            map_fields = tuple(s.strip() for s in args.map.split(","))
-            if len(map_fields) != 2:
-                raise SweepError(f"--map {args.map!r}: give two fields, 'x_field,y_field'")
-        if args.workers is not None and args.workers < 1:
-            raise SweepError(f"--workers {args.workers}: must be >= 1")
-        run_sweep(args.spec, args.out, args.workers, "dask" if args.dask else "local",
-                  args.scheduler, args.retry_errors, map_fields, progress=not args.quiet)
-    except ConfigError as exc:
-        print(f"sstt: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("sstt sweep: interrupted; finished runs are kept, run again to resume",
-              file=sys.stderr)
-        return 130
-    return 0
-
-
-def main(argv=None) -> int:
-    """``python -m sstt_mj.sweep.runner SPEC ...``, the same as ``sstt sweep SPEC ...``."""
-    parser = argparse.ArgumentParser(prog="sstt")
-    add_parser(parser.add_subparsers(dest="command", required=True))
-    return cmd_sweep(parser.parse_args(["sweep", *(sys.argv[1:] if argv is None else argv)]))
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,0 +1,202 @@
+"""``sstt rig-emulator``, ``sstt host``, ``sstt export-c``: the hardware bridge's commands.
+
+``--rig`` names the experimental substructure (twin | mujoco) here as in ``sstt run``. The
+host's link to its target (:mod:`hardware_bridge.links`: in this process or over UDP) is
+``--link``; the old spellings ``host --rig inprocess|udp`` and ``host --rig-kind
+twin|mujoco`` are accepted with a deprecation note.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from sstt_mj.cli._options import UsageError, add_deprecated
+from sstt_mj.config import RIG_KINDS
+
+LINKS = ("inprocess", "udp")
+
+
+def _common(p) -> None:
+    p.add_argument("--config", help="run configuration TOML (default: the paper case)")
+    p.add_argument("--duration", type=float, default=None,
+                   help="first seconds of the motion only [s]")
+
+
+def _config(a):
+    from sstt_mj.config import RunConfig
+
+    cfg = RunConfig.load(a.config) if a.config else RunConfig()
+    if a.duration is not None:
+        cfg = cfg.replace(motion={"duration_s": a.duration})
+    return cfg
+
+
+def _load_controller(path):
+    from controllers.force_controller import ForceController
+
+    try:
+        return ForceController.load(path)
+    except (ValueError, OSError, KeyError) as exc:
+        raise UsageError(f"--controller: {exc}") from None
+
+
+def register(subparsers) -> None:
+    add_emulator_parser(subparsers)
+    add_host_parser(subparsers)
+    add_export_parser(subparsers)
+
+
+# ---- sstt rig-emulator ----------------------------------------------------------------------
+def add_emulator_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "rig-emulator", help="a real-time target (MuJoCo rig or twin + the 4 kHz force "
+        "loop) behind the UDP protocol, serving one peer")
+    _common(p)
+    p.add_argument("--rig", choices=RIG_KINDS, default=None,
+                   help="experimental substructure (default: mujoco if it imports, else twin)")
+    p.add_argument("--controller", help="plain controller file (ForceController.save JSON); "
+                   "default: the configured controller")
+    p.add_argument("--bind", default="127.0.0.1", help="address to listen on (loopback)")
+    p.add_argument("--port", type=int, default=0, help="UDP port (0: a free one, printed)")
+    p.add_argument("--peer", required=True, help="HOST:PORT, the only sender accepted")
+    p.add_argument("--watchdog-ms", type=float, default=100.0,
+                   help="no packet for this long -> ramp to zero and stop [ms]")
+    p.add_argument("--ramp-ms", type=float, default=100.0,
+                   help="ramp of the valve command to zero on a target stop [ms]")
+    p.add_argument("--idle-timeout", type=float, default=30.0,
+                   help="exit if no RESET arrives within this [s]")
+    p.add_argument("--max-seconds", type=float, default=600.0, help="longest session [s]")
+    p.add_argument("--linger", type=float, default=1.0,
+                   help="after a stop, answer the peer with the final status this long [s]")
+    p.add_argument("--stroke-limit", type=float, default=None,
+                   help="stroke at which END_STOP is reported [m] (default: cms.stroke_limit_m)")
+    p.add_argument("--no-pace", action="store_true", help="allow running ahead of real time")
+    p.set_defaults(func=cmd_rig_emulator)
+    return p
+
+
+def cmd_rig_emulator(a) -> int:
+    from hardware_bridge.emulator import RigEmulator
+    from hardware_bridge.protocol import parse_address
+    from hardware_bridge.target import make_engine, mujoco_available
+
+    log = lambda m: print(f"rig-emulator: {m}", file=sys.stderr, flush=True)  # noqa: E731
+    try:
+        peer = parse_address(a.peer)
+    except ValueError as exc:
+        raise UsageError(f"--peer: {exc}") from None
+    cfg = _config(a)
+    available, why = mujoco_available()
+    kind = a.rig or ("mujoco" if available else "twin")
+    if kind == "mujoco" and not available:
+        raise UsageError(f"the MuJoCo rig is not available ({why})")
+    ctrl = _load_controller(a.controller) if a.controller else None
+    try:
+        engine = make_engine(cfg, kind, ctrl, ramp_s=a.ramp_ms / 1e3,
+                             stroke_limit_m=a.stroke_limit)
+        emu = RigEmulator(engine, peer, (a.bind, a.port), cfg.integration.dt_s,
+                          a.watchdog_ms / 1e3, a.linger, a.idle_timeout, a.max_seconds,
+                          pace=not a.no_pace, log=log)
+    except (ValueError, OSError) as exc:
+        raise UsageError(str(exc)) from None
+    host, port = emu.address
+    print(f"rig-emulator: listening on {host}:{port} (rig {kind}, controller "
+          f"{getattr(engine.controller, 'name', '?')}, peer {peer[0]}:{peer[1]})", flush=True)
+    try:
+        code = emu.serve()
+    finally:
+        emu.close()
+    print(json.dumps(emu.report()), flush=True)
+    return code
+
+
+# ---- sstt host --------------------------------------------------------------------------------
+class _RigOrOldLink(argparse.Action):
+    """``host --rig``: twin | mujoco; the old ``--rig inprocess|udp`` sets ``--link``
+    with a deprecation note."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        if values in LINKS:
+            print(f"sstt: note: {option_string} {values} is deprecated; use --link "
+                  f"{values}", file=sys.stderr)
+            namespace.link = values
+        else:
+            namespace.rig = values
+
+
+def add_host_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("host", help="run the test's host loop (1 kHz) against a rig")
+    _common(p)
+    p.add_argument("--link", choices=LINKS, default="inprocess",
+                   help="the host's link to its target: in this process or over UDP")
+    p.add_argument("--rig", choices=RIG_KINDS + LINKS, default="twin",
+                   action=_RigOrOldLink, metavar="{" + ",".join(RIG_KINDS) + "}",
+                   help="in-process link: the experimental substructure")
+    add_deprecated(p, "--rig-kind", "--rig", "rig", choices=RIG_KINDS)
+    p.add_argument("--peer", help="udp link: the target's HOST:PORT")
+    p.add_argument("--bind", default="127.0.0.1:0", help="udp link: this end's HOST:PORT")
+    p.add_argument("--log", help="cycle log file (blocks of --block cycles)")
+    p.add_argument("--block", type=int, default=100, help="cycles per log block")
+    p.add_argument("--stroke-limit", type=float, default=None, help="stroke limit [m]")
+    p.add_argument("--no-pace", action="store_true", help="run as fast as the rig answers")
+    p.set_defaults(func=cmd_host)
+    return p
+
+
+def cmd_host(a) -> int:
+    from hardware_bridge.host import run_config
+    from hardware_bridge.protocol import parse_address
+    from hardware_bridge.links import InProcessTarget, LinkError, UdpTarget
+    from hardware_bridge.safety import SafetyLimits
+    from hardware_bridge.target import make_engine
+
+    try:
+        cfg = _config(a)
+        limits = SafetyLimits(**({"stroke_m": a.stroke_limit} if a.stroke_limit else {}))
+        if a.link == "udp":
+            if not a.peer:
+                raise ValueError("--link udp needs --peer HOST:PORT")
+            link = UdpTarget(parse_address(a.peer), parse_address(a.bind))
+        else:
+            link = InProcessTarget(make_engine(cfg, a.rig, limits=limits,
+                                               stroke_limit_m=a.stroke_limit))
+        res = run_config(cfg, link, limits=limits, log_path=a.log, block_cycles=a.block,
+                         paced=not a.no_pace)
+    except (ValueError, OSError, LinkError) as exc:
+        raise UsageError(str(exc)) from None
+    t = res.timing
+    print(f"host: {res.message}")
+    print(f"host: {t['cycles']} cycles, missed deadlines {t['missed_deadlines']}, lateness "
+          f"p50/p99/max {t['lateness']['p50_ms']:.3f}/{t['lateness']['p99_ms']:.3f}/"
+          f"{t['lateness']['max_ms']:.3f} ms")
+    print(json.dumps({"rig": res.rig, "timing": t}))
+    return 0 if res.completed else 1
+
+
+# ---- sstt export-c ----------------------------------------------------------------------------
+def add_export_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("export-c", help="export the configured controller as C99 "
+                              "and as the plain controller file")
+    _common(p)
+    p.add_argument("--controller", help="plain controller file to export instead")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--prefix", default="sstt_ctrl", help="C identifier prefix")
+    p.set_defaults(func=cmd_export_c)
+    return p
+
+
+def cmd_export_c(a) -> int:
+    from hardware_bridge.export_c import export
+    from hardware_bridge.target import build_parts
+
+    ctrl = (_load_controller(a.controller) if a.controller
+            else build_parts(_config(a), "twin")[1])
+    try:
+        paths = export(ctrl, a.out, a.prefix)
+    except (ValueError, OSError) as exc:
+        raise UsageError(str(exc)) from None
+    for path in paths.values():
+        print(path)
+    return 0

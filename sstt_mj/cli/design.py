@@ -1,0 +1,64 @@
+"""``sstt design``: the paper's force loop analysed beside the paper's claim (its Fig. 4)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from sstt_mj import paper_case as paper
+
+MINIMAL_LAG_UP_TO_HZ = 10.0
+"""The paper's claim of "minimal phase lag up to 10 Hz" (its Fig. 4)."""
+PAPER_CLAIM = (f"effective bandwidth of {paper.CLAIMED_BANDWIDTH_HZ:g} Hz and minimal phase "
+               f"lag up to {MINIMAL_LAG_UP_TO_HZ:g} Hz (Fig. 4)")
+
+
+def _floats(text: str) -> tuple[float, ...]:
+    try:
+        return tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}")
+
+
+def register(subparsers) -> None:
+    add_design_parser(subparsers)
+
+
+def add_design_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("design", help="closed-loop analysis of the CMS force loop "
+                                             "(paper Fig. 4) beside the paper's claim")
+    p.add_argument("--reading", choices=[*paper.READINGS, "both"], default="both",
+                   help="reading of Eqn 3.2's garbled coefficient (default: both)")
+    p.add_argument("--den", type=_floats, help="controller denominator, comma-separated, "
+                                               "highest power first (overrides --reading)")
+    p.add_argument("--discretization", choices=["tustin", "zoh"], default="tustin",
+                   help="discretisation of the controller (plant is always ZOH)")
+    p.add_argument("--out", type=Path, default=Path("design"), help="output folder")
+    p.set_defaults(func=cmd_design)
+    return p
+
+
+def cmd_design(a) -> int:
+    """Print the design table beside the paper's claim; write ``bode.png`` to ``--out``."""
+    from controllers.design import TABLE_FREQUENCIES_HZ, bode_figure, design_report, format_table
+
+    P, rate = paper.plant_tf(), paper.CONTROL_RATE_HZ
+    if a.den is not None:
+        cases = [("user", P, paper.controller_tf(den=list(a.den)))]
+    else:
+        readings = tuple(paper.READINGS) if a.reading == "both" else (a.reading,)
+        cases = [(r, P, paper.controller_tf(r)) for r in readings]
+    reports = [design_report(plant, ctrl, rate, a.discretization, name)
+               for name, plant, ctrl in cases]
+    claim = (["paper's claim", "-", f"{paper.CLAIMED_BANDWIDTH_HZ:g}"]
+             + ["'minimal lag'" if f <= MINIMAL_LAG_UP_TO_HZ else "-3 dB?"
+                for f in TABLE_FREQUENCIES_HZ] + ["-", "-"])
+    print(f"paper's claim: {PAPER_CLAIM}")
+    print(format_table(reports, [claim]))
+    bw = paper.CLAIMED_BANDWIDTH_HZ
+    png = bode_figure(Path(a.out) / "bode.png", cases, rate, a.discretization,
+                      marks_hz=(MINIMAL_LAG_UP_TO_HZ, bw),
+                      notes={bw: f" {bw:g} Hz: paper's 'bandwidth'"},
+                      title="CMS force loop, reference to measured force (cf. paper Fig. 4)")
+    print(f"wrote {png}")
+    return 0

@@ -1,0 +1,87 @@
+"""``sstt force-test`` and ``sstt rig-frf``: experiments on the MuJoCo rig."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from sstt_mj import paper_case as paper
+from sstt_mj.config import RunConfig
+
+
+def register(subparsers) -> None:
+    add_force_test_parser(subparsers)
+    add_rig_frf_parser(subparsers)
+
+
+def add_force_test_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("force-test", help="the paper's sine force-tracking test "
+                                                 "(Section 5, Fig. 7) on the MuJoCo rig")
+    p.add_argument("--config", type=Path, help="TOML configuration (structure, controller, rig)")
+    p.add_argument("--amplitude", type=float, default=paper.FORCE_TEST_AMPLITUDE_N,
+                   help="reference amplitude [N]")
+    p.add_argument("--frequency", type=float, default=paper.FORCE_TEST_FREQUENCY_HZ,
+                   help="reference frequency [Hz]")
+    p.add_argument("--duration", type=float, default=5.0, help="test length [s]")
+    p.add_argument("--steady-from", type=float, default=1.0,
+                   help="start of the fitted steady part [s]")
+    p.add_argument("--mount-stiffness", type=float, help="actuator mount stiffness [N/m]")
+    p.add_argument("--friction", type=float, help="piston seal Coulomb friction [N]")
+    p.add_argument("--force-noise", type=float, help="load-cell noise RMS [N]")
+    p.add_argument("--added-delay", type=float, help="extra command delay [s]")
+    p.add_argument("--load-cell", choices=["piston", "mount"],
+                   help="load cell in line with the piston (default) or at the flexible mount")
+    p.add_argument("--out", type=Path, default=Path("force_test"), help="output folder")
+    p.set_defaults(func=cmd_force_test)
+    return p
+
+
+def cmd_force_test(a) -> int:
+    """Run the test, print the numbers, write ``force_test.png`` and ``force_test.json``."""
+    from sstt_mj.lab.force_test import format_summary, run_force_test, write_outputs
+
+    cfg = RunConfig.load(a.config) if a.config else RunConfig()
+    rig = {k: v for k, v in (("mount_stiffness_n_per_m", a.mount_stiffness),
+                             ("piston_friction_n", a.friction),
+                             ("force_noise_rms_n", a.force_noise),
+                             ("load_cell", a.load_cell)) if v is not None}
+    itf = {} if a.added_delay is None else {"added_delay_s": a.added_delay}
+    cfg = cfg.replace(rig=dict(rig, kind="mujoco"), interface=itf)
+    result = run_force_test(cfg, a.amplitude, a.frequency, a.duration, a.steady_from)
+    print(format_summary(result["summary"]))
+    for p in write_outputs(result, a.out).values():
+        print(f"wrote {p}")
+    return 0
+
+
+def add_rig_frf_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("rig-frf", help="closed-loop FRF of the force loop measured "
+                                              "on the MuJoCo rig (noise test, Welch H1)")
+    p.add_argument("--config", type=Path, help="TOML configuration (rig, controller)")
+    p.add_argument("--duration", type=float, default=60.0, help="test length [s]")
+    p.add_argument("--rms", type=float, default=200.0, help="reference RMS [N]")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=Path, default=Path("rig_frf"), help="output folder")
+    p.set_defaults(func=cmd_rig_frf)
+    return p
+
+
+def cmd_rig_frf(a) -> int:
+    """Measure, print the errors at 0.5-30 Hz, write ``rig_frf.png`` and ``rig_frf.json``."""
+    from sstt_mj.lab.frf import figure, format_errors, measure
+
+    cfg = RunConfig.load(a.config) if a.config else None
+    result = measure(cfg, a.duration, a.rms, seed=a.seed)
+    print(format_errors(result))
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    png = figure(result, out / "rig_frf.png")
+    js = out / "rig_frf.json"
+    js.write_text(json.dumps({k: result[k] for k in ("duration_s", "rms_n", "band_hz",
+                                                     "segment_s", "rate_hz", "peak_stroke_m",
+                                                     "mujoco_warnings")}
+                             | {"errors": {str(k): v for k, v in result["errors"].items()}},
+                             indent=1))
+    print(f"wrote {png}\nwrote {js}")
+    return 0

@@ -1,0 +1,78 @@
+"""``sstt replay`` and ``sstt render``: a run folder's recording and its video."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+from sstt_mj.cli._options import UsageError, add_deprecated
+
+TABLE_VIEWS = ("fixed", "integrated")
+
+
+def register(subparsers) -> None:
+    rp = subparsers.add_parser("replay", help="open a run's recording.rrd in the rerun viewer")
+    rp.add_argument("folder", type=Path)
+    rp.add_argument("--print", dest="print_only", action="store_true",
+                    help="print what the recording holds instead of opening it")
+    rp.add_argument("--port", type=int, default=9090, help="web viewer port (headless)")
+    rp.set_defaults(func=cmd_replay)
+
+    rd = subparsers.add_parser("render", help="offscreen video (MP4) of a run on the MuJoCo rig")
+    rd.add_argument("folder", type=Path)
+    rd.add_argument("--out", type=Path, help="video file (default FOLDER/render.mp4)")
+    rd.add_argument("--fps", type=int, default=30)
+    rd.add_argument("--magnification", type=float, default=20.0,
+                    help="factor on the story drifts (stroke drawn to scale)")
+    rd.add_argument("--size", default="640x480", help="WIDTHxHEIGHT in pixels")
+    rd.add_argument("--table-view", dest="table_view", choices=TABLE_VIEWS, default="fixed",
+                    help="draw the table fixed or at its integrated displacement")
+    add_deprecated(rd, "--table", "--table-view", "table_view", choices=TABLE_VIEWS)
+    rd.set_defaults(func=cmd_render)
+
+
+def cmd_replay(a) -> int:
+    from sstt_mj.outputs.replay import describe
+
+    path = a.folder / "recording.rrd" if a.folder.is_dir() else a.folder
+    if not path.exists():
+        raise UsageError(f"{path}: no recording (run without --no-recording, or "
+                         "rebuild it with sstt_mj.outputs.replay.write_run_recording)")
+    if a.print_only:
+        print(describe(path))
+        return 0
+    import rerun as rr
+
+    if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+        import subprocess
+
+        return subprocess.call([sys.executable, "-m", "rerun", str(path)])
+    rec = rr.RecordingStream("sstt_mj_replay")
+    uri = rec.serve_grpc()
+    rr.serve_web_viewer(web_port=a.port, open_browser=False, connect_to=uri)
+    rec.log_file_from_path(str(path))
+    print(f"sstt replay: no display; web viewer on http://127.0.0.1:{a.port} "
+          f"(data {uri}); Ctrl-C to stop")
+    try:
+        import time
+
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        return 0
+
+
+def cmd_render(a) -> int:
+    from sstt_mj.outputs.render import render_run
+
+    try:
+        width, height = (int(v) for v in a.size.lower().split("x"))
+    except ValueError:
+        raise UsageError(f"--size must be WIDTHxHEIGHT, got {a.size!r}") from None
+    if not (a.folder / "histories.npz").exists():
+        raise UsageError(f"{a.folder}: not a run folder (no histories.npz)")
+    out = render_run(a.folder, a.out, fps=a.fps, magnification=a.magnification,
+                     width=width, height=height, table=a.table_view)
+    print(f"sstt render: wrote {out}")
+    return 0

@@ -1,0 +1,117 @@
+"""``sstt run``: a substructured test from a configuration and command-line overrides."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import re
+import sys
+from pathlib import Path
+
+from sstt_mj.config import COMPENSATORS, RIG_KINDS, RunConfig
+
+
+def register(subparsers) -> None:
+    r = subparsers.add_parser("run", help="run a substructured test (default: the paper case "
+                                          "on the embedded motion)")
+    r.add_argument("--config", type=Path, help="TOML configuration (e.g. a run's config.toml)")
+    r.add_argument("--motion", help="ground motion file: PEER .AT2, two-column or .csv")
+    r.add_argument("--units", help="units of a two-column/CSV motion (g, m/s2, cm/s2, mm/s2)")
+    r.add_argument("--pga", type=float, help="target PGA [g]; 0 keeps the record's scale")
+    r.add_argument("--duration", type=float, help="use only the first seconds of the record")
+    r.add_argument("--highpass", type=float, help="high-pass corner of the record [Hz]")
+    r.add_argument("--baseline", type=int, help="baseline-correction polynomial order")
+    r.add_argument("--floors", type=int, help="number of floors n")
+    r.add_argument("--split", type=int, help="split floor i (top experimental floor)")
+    r.add_argument("--damping-model", choices=["story", "rayleigh"])
+    r.add_argument("--interface", choices=["cms", "ideal"],
+                   help="cms: the paper's controlled mass; ideal: force = reference")
+    r.add_argument("--delay-steps", type=int, choices=[0, 1],
+                   help="lag of the base shear in structural steps (paper: 1)")
+    r.add_argument("--reading", choices=["corrected", "literal"],
+                   help="reading of Eqn 3.2's garbled coefficient")
+    r.add_argument("--rig", choices=list(RIG_KINDS),
+                   help="experimental substructure: the numerical twin (default) or the "
+                        "MuJoCo rig")
+    r.add_argument("--table", choices=["ideal", "servo"], help="MuJoCo rig's table drive")
+    r.add_argument("--no-end-stops", action="store_true",
+                   help="MuJoCo rig without end stops (the stroke demand is still reported)")
+    r.add_argument("--compensator", choices=list(COMPENSATORS),
+                   help="delay/lag compensation of the interface force")
+    r.add_argument("--added-delay", type=float, help="extra command delay [s] (plant mismatch)")
+    r.add_argument("--out", type=Path, help="output folder (default: runs/<time>_<motion>)")
+    r.add_argument("--no-recording", action="store_true",
+                   help="do not write the rerun recording (recording.rrd)")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.set_defaults(func=cmd_run)
+
+
+def config_from_args(a) -> RunConfig:
+    """The configuration of ``--config`` (default: the paper case) with the options over it."""
+    cfg = RunConfig.load(a.config) if a.config else RunConfig()
+    over: dict[str, dict] = {}
+
+    def put(section, key, value):
+        if value is not None:
+            over.setdefault(section, {})[key] = value
+
+    put("motion", "file", a.motion and str(Path(a.motion).expanduser().resolve()))
+    put("motion", "units", a.units)
+    put("motion", "target_pga_g", a.pga)
+    put("motion", "duration_s", a.duration)
+    put("motion", "highpass_hz", a.highpass)
+    put("motion", "baseline_order", a.baseline)
+    put("structure", "floors", a.floors)
+    put("structure", "split_floor", a.split)
+    put("structure", "damping_model", a.damping_model)
+    put("interface", "model", a.interface)
+    put("interface", "delay_steps", a.delay_steps)
+    put("interface", "controller_reading", a.reading)
+    put("rig", "kind", a.rig)
+    put("rig", "table", a.table)
+    put("rig", "end_stops", False if a.no_end_stops else None)
+    put("compensator", "kind", a.compensator)
+    put("interface", "added_delay_s", a.added_delay)
+    return cfg.replace(**over) if over else cfg
+
+
+def _default_out(cfg: RunConfig) -> Path:
+    name = Path(cfg.motion.file).stem if cfg.motion.file else "default"
+    name = re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    return Path("runs") / f"{stamp}_{name}_{cfg.interface.model}"
+
+
+def cmd_run(a) -> int:
+    from tqdm import tqdm
+
+    from sstt_mj import assemble
+    from sstt_mj.outputs.run_folder import write_run
+    from sstt_mj.outputs.summary import summary_table
+
+    cfg = config_from_args(a)
+    out = a.out or _default_out(cfg)
+    motion, _ = assemble.prepare_motion(cfg)
+    steps = int(motion.duration / cfg.integration.dt_s)
+    bar = tqdm(total=steps, unit="step", desc="sstt run", disable=a.quiet,
+               file=sys.stderr, mininterval=0.5)
+
+    def progress(done):
+        bar.update(done - bar.n)
+
+    result = assemble.run(cfg, progress=progress, keep_unstable=True)
+    bar.close()
+    write_run(result, out, recording=not a.no_recording)
+    print(f"sstt run: {cfg.structure.floors} floors split at {cfg.structure.split_floor}, "
+          f"interface {cfg.interface.model}, rig {cfg.rig.kind}")
+    print(summary_table(result.summary))
+    print(f"  written to {out}")
+    if result.summary["status"] == "unstable":
+        s = result.summary
+        hits = s.get("rig", {}).get("end_stop_hits", 0)
+        hint = (f"; the mass hit the end stops {hits} times first (stroke demand beyond "
+                f"+-{s['stroke']['limit_mm']:.0f} mm: see --no-end-stops, cms.mass_kg or "
+                "--highpass)" if hits else "")
+        print(f"sstt: unstable: stopped at t = {s['unstable_at_s']:.3f} s ({s['reason']})"
+              f"{hint}; what was recorded up to then is in {out}", file=sys.stderr)
+        return 3
+    return 0
