@@ -23,7 +23,7 @@ from sstt_mj.structure.building import ShearBuilding  # noqa: E402
 from sstt_mj import paper_case as paper  # noqa: E402
 from sstt_mj.structure.entire import entire_response  # noqa: E402
 from sstt_mj.assemble import (build_loop, build_rig, building_from,  # noqa: E402
-                              mujoco_rig_arguments, physics_samples, prepare_motion)
+                              physics_samples, prepare_motion)
 
 PAPER = RunConfig()
 

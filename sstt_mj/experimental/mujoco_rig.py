@@ -59,7 +59,7 @@ STOP_IMPEDANCE = 1.0e-3
 """solimp ``dmin = dmax`` of the end stops. A small impedance makes MuJoCo's soft limit
 a plain spring-damper: the constrained acceleration is ``(1 - d) a0 - k r - b v`` with
 ``(k, b) = -solref`` (direct mode), so the stop is ``K = m_eff k``, ``C = m_eff b`` to
-within ``d`` = 0.1 % (README, "End stops")."""
+within ``d`` = 0.1 % (``assets/mjcf/README.md``, "End stops")."""
 _MOVED = "__moved"
 CYLINDER_MASS_KG = 5.0
 """Mass of the actuator cylinder [kg] when it is on a flexible mount (assumed; the 911D's
@@ -68,7 +68,8 @@ FRICTION_SOLREF_TIMECONST_STEPS = 2.0
 FRICTION_SOLIMP = 0.99
 """Seal friction as a MuJoCo dof friction constraint: time constant ``2 h`` (MuJoCo's
 smallest) and impedance 0.99, so while stuck the piston keeps 1 % of its unconstrained
-acceleration and its velocity is removed within a sample (README, "Plant mismatches")."""
+acceleration and its velocity is removed within a sample (``assets/mjcf/README.md``,
+"Plant mismatches")."""
 
 
 def mount_effective_mass(floor_mass: float, cylinder_mass: float = CYLINDER_MASS_KG) -> float:

@@ -111,7 +111,6 @@ class ServoTable:
         """Ground displacement and velocity back to zero; no platen force before the first
         sample (``a_g0`` is reached through the loop)."""
         self._xg = self._vg = 0.0
-        return None
 
     def force(self, table_accel: float, interface_force: float, table_lvdt: float) -> float:
         """Platen force [N] of the displacement loop (``interface_force`` is not used)."""
