@@ -30,9 +30,9 @@ __all__ = [
     "read_two_column",
 ]
 
-# Line 4 of a PEER AT2 file, NGA-West2 style ("NPTS=  18000, DT=   .0050 SEC,") and the
-# older NGA-West1 style ("4096    0.0100    NPTS, DT").  Both come from the README of the
-# shared record folder and handle every variant listed there.
+# Line 4 of a PEER AT2 file, NGA-West2 style ("NPTS=  18000, DT=   .0050 SEC,", with or
+# without spaces, a trailing comma or filter information) and the older NGA-West1 style
+# ("4096    0.0100    NPTS, DT").
 _AT2_NPTS_DT = re.compile(r"NPTS\s*=\s*(\d+)\s*,\s*DT\s*=\s*([0-9.Ee+-]+)", re.IGNORECASE)
 _AT2_OLD_NPTS_DT = re.compile(r"^\s*(\d+)\s+([0-9.Ee+-]+)\s+NPTS\s*,\s*DT", re.IGNORECASE)
 

@@ -25,8 +25,8 @@ non-stationary filtered white noise:
    The envelope is applied to the noise *before* the filter on purpose.  For a
    record of finite length the final velocity is the spectrum at w = 0 and the
    final displacement is (minus) its first derivative there, and ``H(0) = H'(0) = 0``
-   makes both vanish (up to the small filter tail cut off at ``DURATION``), so the displacement stays bounded and returns to rest.  The
-   other order (envelope times a filtered stationary process) freezes whatever
+   makes both vanish (up to the small filter tail cut off at ``DURATION``), so the
+   displacement stays bounded and returns to rest.  The other order (envelope times a filtered stationary process) freezes whatever
    low-frequency velocity the process has when the envelope decays: with this seed
    it ends at -0.11 m/s and -4.3 m even after the baseline correction.
 4. Baseline corrected (order ``BASELINE_ORDER``, :meth:`GroundMotion.baseline_corrected`)
