@@ -135,34 +135,3 @@ def export(controller, out_dir, prefix: str = "sstt_ctrl") -> dict[str, Path]:
     paths["source"].write_text(_C.format(**fields))
     controller.save(paths["json"])
     return paths
-
-
-DRIVER = """\
-/* test driver: reads "N" then N lines "reference measurement", prints each command %.17g */
-#include <stdio.h>
-#include "{prefix}.h"
-
-int main(void)
-{{
-    {prefix}_t c;
-    long n, k;
-    double r, m;
-    {prefix}_init(&c);
-    if (scanf("%ld", &n) != 1)
-        return 2;
-    for (k = 0; k < n; ++k) {{
-        if (scanf("%lf %lf", &r, &m) != 2)
-            return 3;
-        printf("%.17g\\n", {prefix}_step(&c, r, m));
-    }}
-    printf("saturated %lu\\n", c.saturated);
-    return 0;
-}}
-"""
-
-
-def write_driver(out_dir, prefix: str = "sstt_ctrl") -> Path:
-    """A small ``main`` for checking an export (used by the tests)."""
-    path = Path(out_dir) / f"{prefix}_driver.c"
-    path.write_text(DRIVER.format(prefix=prefix))
-    return path

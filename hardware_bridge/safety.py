@@ -107,8 +107,9 @@ class SafetyLimits:
 
 
 def outgoing_violations(messages, limits: SafetyLimits, dt: float) -> list[str]:
-    """Every limit broken by a recorded stream of host messages (tests run this on all
-    that a host sent: datagrams as ``bytes`` or :class:`~hardware_bridge.links.StepCommand`).
+    """Every limit broken by a recorded stream of host messages: an audit of what a host
+    sent (datagrams as ``bytes`` or :class:`~hardware_bridge.links.StepCommand`),
+    independent of the checks the host makes before sending.
 
     STEP messages' reference and table targets must be within limits, and the reference
     rate between consecutive steps too. An E-STOP step must carry zeros; its jump to zero

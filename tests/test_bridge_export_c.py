@@ -14,9 +14,40 @@ import numpy as np
 import pytest
 
 from controllers.force_controller import ForceController
-from hardware_bridge.export_c import export, write_driver
+from hardware_bridge.export_c import export
 from hardware_bridge.target import build_parts
 from sstt_mj.config import RunConfig
+
+DRIVER = """\
+/* driver: reads "N" then N lines "reference measurement", prints each command %.17g */
+#include <stdio.h>
+#include "{prefix}.h"
+
+int main(void)
+{{
+    {prefix}_t c;
+    long n, k;
+    double r, m;
+    {prefix}_init(&c);
+    if (scanf("%ld", &n) != 1)
+        return 2;
+    for (k = 0; k < n; ++k) {{
+        if (scanf("%lf %lf", &r, &m) != 2)
+            return 3;
+        printf("%.17g\\n", {prefix}_step(&c, r, m));
+    }}
+    printf("saturated %lu\\n", c.saturated);
+    return 0;
+}}
+"""
+
+
+def write_driver(out_dir, prefix: str):
+    """A small ``main`` that runs the exported controller on stdin."""
+    path = out_dir / f"{prefix}_driver.c"
+    path.write_text(DRIVER.format(prefix=prefix))
+    return path
+
 
 GCC = shutil.which("gcc")
 pytestmark = pytest.mark.skipif(GCC is None, reason="gcc not on this machine")

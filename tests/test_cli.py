@@ -88,3 +88,86 @@ def test_an_unstable_run_keeps_what_it_recorded(tmp_path, capsys):
         assert h["t"][-1] == pytest.approx(summary["unstable_at_s"])
         assert np.all(np.isfinite(h["u"]))
     assert "went unstable" in (out / "report.md").read_text()
+
+
+# ---- one command line ---------------------------------------------------------------------------
+COMMANDS = {"run", "replay", "render", "sweep", "design", "identify", "rig-emulator", "host",
+            "export-c", "force-test", "rig-frf"}
+
+
+def _subcommands():
+    import argparse
+
+    from sstt_mj.cli import parser
+
+    action = next(a for a in parser()._actions if isinstance(a, argparse._SubParsersAction))
+    return action.choices
+
+
+def test_every_command_is_registered_with_its_handler():
+    subs = _subcommands()
+    assert set(subs) == COMMANDS
+    for name, sub in subs.items():
+        assert callable(sub.get_default("func")), name
+
+
+def _parse(argv, capsys):
+    from sstt_mj.cli import parser
+
+    a = parser().parse_args(argv)
+    return a, capsys.readouterr().err
+
+
+def test_identify_plant_and_its_deprecated_spelling(capsys):
+    a, err = _parse(["identify", "--virtual", "--plant", "mujoco"], capsys)
+    assert a.plant == "mujoco" and err == ""
+    a, err = _parse(["identify", "--virtual"], capsys)
+    assert a.plant == "actuator" and err == ""
+    a, err = _parse(["identify", "--virtual", "--rig", "mujoco"], capsys)
+    assert a.plant == "mujoco"
+    assert err == "sstt: note: --rig is deprecated; use --plant\n"
+
+
+@pytest.mark.parametrize("argv, rig, link, note", [
+    ([], "twin", "inprocess", ""),
+    (["--rig", "mujoco"], "mujoco", "inprocess", ""),
+    (["--link", "udp"], "twin", "udp", ""),
+    (["--rig", "udp"], "twin", "udp", "sstt: note: --rig udp is deprecated; use --link udp\n"),
+    (["--rig", "inprocess", "--rig-kind", "mujoco"], "mujoco", "inprocess",
+     "sstt: note: --rig inprocess is deprecated; use --link inprocess\n"
+     "sstt: note: --rig-kind is deprecated; use --rig\n"),
+])
+def test_host_rig_link_and_their_deprecated_spellings(capsys, argv, rig, link, note):
+    a, err = _parse(["host", *argv], capsys)
+    assert (a.rig, a.link, err) == (rig, link, note)
+
+
+def test_render_table_view_and_its_deprecated_spelling(capsys):
+    a, err = _parse(["render", "x", "--table-view", "integrated"], capsys)
+    assert a.table_view == "integrated" and err == ""
+    a, err = _parse(["render", "x", "--table", "integrated"], capsys)
+    assert a.table_view == "integrated"
+    assert err == "sstt: note: --table is deprecated; use --table-view\n"
+
+
+def test_a_deprecated_spelling_still_refuses_a_bad_value(capsys):
+    with pytest.raises(SystemExit) as exc:
+        _parse(["identify", "--virtual", "--rig", "twin"], capsys)
+    assert exc.value.code == 2
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["replay", "/nonexistent_run"], "no recording"),
+    (["render", "/nonexistent_run"], "not a run folder"),
+    (["render", "/nonexistent_run", "--size", "big"], "--size"),
+    (["export-c", "--controller", "/nonexistent.json", "--out", "x"], "--controller"),
+    (["host", "--link", "udp"], "--link udp needs --peer"),
+    (["design", "--out", "{tmp}", "--den", "1,2"], "--den 1,2: transfer function is non-proper"),
+    (["identify", "--file", "/nonexistent.csv"], "no such file"),
+    (["sweep", "/nonexistent.toml"], "file not found"),
+])
+def test_user_errors_of_every_command_say_sstt_error(tmp_path, capsys, argv, message):
+    code = main([a.replace("{tmp}", str(tmp_path)) for a in argv])
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith("sstt: error:") and message in err, err
+    assert "Traceback" not in err

@@ -49,3 +49,41 @@ def test_a_bad_controller_file_is_refused(tmp_path, text):
     path.write_text(text)
     with pytest.raises(ValueError, match="bad.json"):
         ForceController.load(path)
+
+
+def _imports(path):
+    """Every module an ``import`` or ``from ... import`` names in a file, at any depth
+    (inside functions and classes too), relative imports resolved within its package."""
+    import ast
+
+    tree = ast.parse(path.read_text(), str(path))
+    package = path.parent.name
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            yield from (a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            yield package if node.level else node.module
+
+
+def test_controllers_import_nothing_from_sstt_mj_and_have_no_command_line():
+    from pathlib import Path
+
+    import controllers
+
+    files = sorted(Path(controllers.__file__).parent.glob("*.py"))
+    assert len(files) >= 8
+    for path in files:
+        names = list(_imports(path))
+        bad = [n for n in names if n and (n.split(".")[0] in ("sstt_mj", "hardware_bridge")
+                                          or n.split(".")[0] == "argparse")]
+        assert not bad, f"{path.name} imports {bad}"
+
+
+def test_argparse_lives_only_in_the_command_line_package():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    users = sorted(str(p.relative_to(root)) for pkg in ("sstt_mj", "controllers",
+                                                         "hardware_bridge")
+                   for p in (root / pkg).rglob("*.py") if "argparse" in _imports(p))
+    assert users and all(u.startswith("sstt_mj/cli/") for u in users), users

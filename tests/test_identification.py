@@ -103,3 +103,18 @@ def test_cli_error_exit_code(tmp_path, capsys):
     assert main(["identify", "--file", str(tmp_path / "none.csv")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("sstt: error:") and "none.csv" in err and "Traceback" not in err
+
+
+def test_comparison_with_a_reference_plant_given_as_argument(virtual_test):
+    """Without a reference there is no comparison; with one, the errors are the ratio of
+    the fit to the reference evaluated directly, and the reference against itself is 0."""
+    x, y = virtual_test
+    assert "errors_vs_reference" not in ident.identify(x, y, RATE, lead_samples=0.5)
+    r = ident.identify(x, y, RATE, lead_samples=0.5, reference=plant_tf())
+    for f, e in r["errors_vs_reference"].items():
+        ratio = complex(r["fit"](2j * np.pi * f)) / complex(plant_tf()(2j * np.pi * f))
+        assert e["gain_error_db"] == pytest.approx(20 * np.log10(abs(ratio)), abs=1e-12)
+        assert e["phase_error_deg"] == pytest.approx(np.degrees(np.angle(ratio)), abs=1e-12)
+    assert set(r["frf_vs_reference"]) == set(ident.REPORT_FREQUENCIES_HZ)
+    same = ident.compare(plant_tf(), plant_tf())
+    assert all(v == {"gain_error_db": 0.0, "phase_error_deg": 0.0} for v in same.values())

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from sstt_mj import paper_case as paper
+from sstt_mj.cli._options import UsageError
 
 MINIMAL_LAG_UP_TO_HZ = 10.0
 """The paper's claim of "minimal phase lag up to 10 Hz" (its Fig. 4)."""
@@ -48,8 +49,11 @@ def cmd_design(a) -> int:
     else:
         readings = tuple(paper.READINGS) if a.reading == "both" else (a.reading,)
         cases = [(r, P, paper.controller_tf(r)) for r in readings]
-    reports = [design_report(plant, ctrl, rate, a.discretization, name)
-               for name, plant, ctrl in cases]
+    try:
+        reports = [design_report(plant, ctrl, rate, a.discretization, name)
+                   for name, plant, ctrl in cases]
+    except ValueError as exc:          # e.g. a --den that makes the controller improper
+        raise UsageError(f"--den {','.join(f'{c:g}' for c in a.den or ())}: {exc}") from None
     claim = (["paper's claim", "-", f"{paper.CLAIMED_BANDWIDTH_HZ:g}"]
              + ["'minimal lag'" if f <= MINIMAL_LAG_UP_TO_HZ else "-3 dB?"
                 for f in TABLE_FREQUENCIES_HZ] + ["-", "-"])
