@@ -15,5 +15,7 @@ host       HostRuntime: the paced 1 kHz host loop, watchdog, safe state, e-stop
 cyclelog   the host's block-flushed cycle log
 export_c   the ForceController as portable C99 and as its plain file
 faults     a fault-injecting UDP proxy and an emulator launcher (rehearsals, tests)
-cli        ``sstt rig-emulator``, ``sstt host`` (and ``export-c``)
+
+The commands ``sstt rig-emulator``, ``sstt host`` and ``sstt export-c`` are in
+``sstt_mj/cli/bridge.py``.
 """
