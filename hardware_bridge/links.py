@@ -144,7 +144,8 @@ class UdpTarget(TargetLink):
     max_rtt_s : float
         Replies echoing a send older than this are stale [s].
     on_send : callable(bytes) or None
-        Called with every datagram just before it is sent (tests check all of them).
+        Called with every datagram just before it is sent: an independent audit of what
+        left the host (:func:`hardware_bridge.safety.outgoing_violations` checks a record).
     """
 
     def __init__(self, peer, bind=("127.0.0.1", 0), retransmit_s: float = 0.002,

@@ -110,6 +110,41 @@ def test_twin_compatibility_errors():
     assert s["compatibility_percent"]["interface_force"] > 0.1  # the CMS lags
 
 
+MUJOCO_8S = {"motion": SHORT, "rig": {"kind": "mujoco", "end_stops": False}}
+"""The MuJoCo rig on the 8 s motion; without end stops, whose +-78 mm the paper case
+exceeds within the first seconds (README), so that the run is the linear loop throughout."""
+
+
+def test_mujoco_rig_without_sensor_noise_meets_condition_2_exactly():
+    """Without accelerometer noise the computational floors are driven by floor i's true
+    absolute acceleration: condition 2 is exactly zero (no tolerance: the same numbers)."""
+    r = simulation.run(RunConfig().replace(**MUJOCO_8S))
+    H = r.histories
+    assert np.array_equal(H.separation_accel, H.computational_base_accel)
+    assert np.max(np.abs(H.separation_accel)) > 1.0
+    assert r.summary["compatibility_percent"]["computational_acceleration"] == 0.0
+
+
+def test_accelerometer_noise_shows_in_condition_2_as_its_closed_form():
+    """White accelerometer noise of RMS sigma on floor i: the drive of the computational
+    floors is the true acceleration plus the noise, so condition 2 (RMS of the difference
+    over the peak of the true acceleration, Eqn 4.1 style) is 100 sigma / max|a_i|.
+
+    The recorded noise is N = 8001 independent normal samples; the RMS of N of them
+    estimates sigma with a relative standard error 1 / sqrt(2 N) = 0.79 %, so 4 standard
+    errors (3.2 %). The seed is fixed, so the test is deterministic; the tolerance says how
+    far the statistics could put it (measured: 0.9 %)."""
+    sigma = 0.05
+    cfg = RunConfig().replace(**MUJOCO_8S).replace(rig={"accel_noise_rms_m_s2": sigma})
+    r = simulation.run(cfg)
+    H = r.histories
+    n = len(H.t)
+    closed_form = 100 * sigma / np.max(np.abs(H.separation_accel))
+    measured = r.summary["compatibility_percent"]["computational_acceleration"]
+    assert measured > 0.5
+    assert measured == pytest.approx(closed_form, rel=4 / np.sqrt(2 * n))
+
+
 def test_no_lag_needs_the_ideal_interface():
     with pytest.raises(ValueError, match="needs model = 'ideal'"):
         RunConfig().replace(interface={"model": "cms", "delay_steps": 0})
