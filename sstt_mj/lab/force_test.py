@@ -39,8 +39,6 @@ from controllers.realization import discretize
 
 from sstt_mj.config import RunConfig
 from sstt_mj.coupling.force_loop import ForceLoop
-from sstt_mj.coupling.force_loop import ForceLoop
-from sstt_mj.coupling.force_loop import ForceLoop
 
 
 # ---- analysis ---------------------------------------------------------------------------------
@@ -183,8 +181,6 @@ def run_force_test(cfg: RunConfig | None = None, amplitude_n: float = 89.0,
                          "mass_amplitude_m": mfit["amplitude"],
                          "mass_trend_m_per_s": mfit["trend"],
                          "free_mass_closed_form_m": closed_form,
-                         "mass_start_velocity_m_s": float(v0),
-                         "mass_start_velocity_m_s": float(v0),
                          "mass_start_velocity_m_s": float(v0),
                          "stroke_limit_m": cfg.cms.stroke_limit_m},
         "controller": getattr(ctrl, "name", "?"),
