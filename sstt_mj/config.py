@@ -111,7 +111,7 @@ class IntegrationConfig:
 class InterfaceConfig:
     model: str = "cms"
     """"cms": the paper's closed-loop controlled mass; "ideal": the force is the reference."""
-    delay_steps: int = 1
+    delay_steps: int = paper.BASE_SHEAR_DELAY_STEPS
     """Structural steps between computing the base shear and applying it (paper: 1).
     0 is only possible with the ideal interface on the numerical twin (exact coupling)."""
     controller_reading: str = "corrected"

@@ -41,6 +41,8 @@ CONTROL_RATE_HZ = 4000.0
 """Rate of the real-time force loop (LabVIEW Real-Time at 4 kHz, Section 5)."""
 SUBSTEPS = 4
 """Physics and controller samples per structural step: ``CONTROL_RATE_HZ * DT_S``."""
+BASE_SHEAR_DELAY_STEPS = 1
+"""Structural steps between computing the base shear and applying it (Section 3.2)."""
 
 # ---- the controlled-mass system (Section 3.3) -----------------------------------------------------
 CMS_MASS_KG = 52.7
@@ -64,6 +66,8 @@ the loop tracks with unit DC gain. sstt_mj's default reading."""
 READINGS = {"corrected": CONTROLLER_DEN_CORRECTED, "literal": CONTROLLER_DEN_LITERAL}
 CLAIMED_BANDWIDTH_HZ = 20.0
 """The closed loop's "effective bandwidth" the paper states (its Fig. 4)."""
+CLAIMED_MINIMAL_LAG_UP_TO_HZ = 10.0
+"""The paper's "minimal phase lag up to 10 Hz" (its Fig. 4)."""
 
 # ---- the ground motion and the results (Sections 4 and 5) -------------------------------------------
 TARGET_PGA_G = 0.5

@@ -8,8 +8,7 @@ from pathlib import Path
 from sstt_mj import paper_case as paper
 from sstt_mj.cli._options import UsageError
 
-MINIMAL_LAG_UP_TO_HZ = 10.0
-"""The paper's claim of "minimal phase lag up to 10 Hz" (its Fig. 4)."""
+MINIMAL_LAG_UP_TO_HZ = paper.CLAIMED_MINIMAL_LAG_UP_TO_HZ
 PAPER_CLAIM = (f"effective bandwidth of {paper.CLAIMED_BANDWIDTH_HZ:g} Hz and minimal phase "
                f"lag up to {MINIMAL_LAG_UP_TO_HZ:g} Hz (Fig. 4)")
 
