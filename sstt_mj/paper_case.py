@@ -1,15 +1,12 @@
-"""Every number of the paper case, once.
+"""Every number of the paper case, once, with the section of the paper it comes from.
 
-The paper: M. Stehman and N. Nakata, "Experimental Investigation of Inertial Force Control
-for Substructure Shake Table Tests", Johns Hopkins University (the substructure shake table
-laboratory). It continues N. Nakata and M. Stehman (2012). ``docs/method.md`` restates the
-method, the sign conventions and the two readings of Eqn 3.2's garbled coefficient.
-
-Everything else in sstt_mj that needs one of these numbers imports it from here: the
-configuration defaults (:mod:`sstt_mj.config`), the shear building's defaults
-(:mod:`sstt_mj.structure.building`), the MuJoCo rig (``assets/mjcf/rig.xml`` holds the same
-values and a test checks that it does), the safety limits of the hardware bridge. The
-package :mod:`controllers` holds no paper numbers: it is given plants and controllers.
+The paper and the method are in ``docs/method.md`` (its full citation is there, once); this
+module holds the numbers. Everything else in sstt_mj that needs one imports it from here:
+the configuration defaults (:mod:`sstt_mj.config`), the shear building's defaults
+(:mod:`sstt_mj.structure.building`), the bridge's safety limits and DAQ defaults.
+``assets/mjcf/rig.xml`` is the paper case as shipped and holds the same values (a test
+checks it; the rig overwrites them from the configuration). The package :mod:`controllers`
+holds no paper numbers: it is given plants and controllers.
 """
 
 from __future__ import annotations
