@@ -129,7 +129,7 @@ def run_force_test(cfg: RunConfig | None = None, amplitude_n: float = 89.0,
     r = amplitude_n * np.sin(w * t)
     ss = t >= steady_from_s
     m_a = rig.cms_mass
-    B, phi = amplitude_n * ref_an["ratio"], np.radians(ref_an["phase_deg"])
+    phi = np.radians(ref_an["phase_deg"])
     # The mass is pushed with -f_m: v_k = v0 - (h / m_a) sum_{j<=k} f_j (Euler). Its mean
     # over the steady part is zero for the v0 below, with f_j the force of the loop without
     # the rig's mismatches (controller and actuator alone: exact when there are none).
