@@ -1,1 +1,3 @@
-"""The experimental substructure: the rig interface, the numerical twin, the MuJoCo rig, the actuator models and the shipped MJCF assets."""
+"""The experimental substructure: the rig interface (``interface``), the numerical twin
+(``twin``), the MuJoCo rig (``mujoco_rig``) and its table drives (``table``), the actuator
+models and their interface (``actuator``), and the shipped MJCF assets (``assets``)."""
