@@ -229,8 +229,11 @@ class CouplingLoop:
             raise ValueError("a compensator makes no sense with exact (no-lag) coupling")
         self.force_loop = ForceLoop(rig, controller)
         self.steps = StructuralSteps(computational, substeps, compensator, divergence_limit_m,
-                                     lambda: getattr(rig.actuator, "clamped_samples", 0))
+                                     self._clamped_samples)
         self.substeps, self.delay_steps = int(substeps), delay_steps
+
+    def _clamped_samples(self) -> int:
+        return getattr(getattr(self.rig, "actuator", None), "clamped_samples", 0)
 
     @property
     def rig(self):
