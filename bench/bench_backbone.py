@@ -14,7 +14,7 @@ import argparse
 import time
 from pathlib import Path
 
-from sstt_mj import assemble as simulation
+from sstt_mj import assemble
 from sstt_mj.config import RunConfig
 from sstt_mj.structure.entire import entire_response
 
@@ -37,20 +37,20 @@ def main():
     ap.add_argument("--repeat", type=int, default=3)
     a = ap.parse_args()
     base = RunConfig().replace(motion={"file": a.motion})
-    motion, _ = simulation.prepare_motion(base)
+    motion, _ = assemble.prepare_motion(base)
     dt = base.integration.dt_s
-    ag = simulation.physics_samples(motion, dt, base.integration.substeps)[:: base.integration.substeps]
+    ag = assemble.physics_samples(motion, dt, base.integration.substeps)[:: base.integration.substeps]
     T = (len(ag) - 1) * dt
-    building = simulation.building_from(base)
+    building = assemble.building_from(base)
     rows = [("entire structure (Newmark, 6 DOF)",
              best_of(lambda: entire_response(building, ag, dt), a.repeat))]
     for label, itf in (("substructured, ideal interface", {"model": "ideal"}),
                        ("substructured, controlled mass (4 kHz)", {"model": "cms"})):
         cfg = base.replace(interface=itf)
-        ag_fast = simulation.physics_samples(motion, dt, cfg.integration.substeps)
+        ag_fast = assemble.physics_samples(motion, dt, cfg.integration.substeps)
 
         def go(cfg=cfg, ag_fast=ag_fast):
-            simulation.build_loop(cfg, building).run(ag_fast, dt)
+            assemble.build_loop(cfg, building).run(ag_fast, dt)
 
         rows.append((label, best_of(go, a.repeat)))
     print(f"motion: {motion.name}, {T:.1f} s simulated, dt = {dt * 1e3:g} ms, "

@@ -14,7 +14,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from sstt_mj import assemble as simulation
+from sstt_mj import assemble
 from sstt_mj.config import RunConfig
 from sstt_mj.outputs.replay import write_recording
 
@@ -30,7 +30,7 @@ def main():
     rig = {"kind": a.rig} if a.rig == "twin" else {"kind": a.rig, "end_stops": False}
     cfg = RunConfig().replace(motion={"file": a.motion}, rig=rig)
     t0 = time.perf_counter()
-    result = simulation.run(cfg)
+    result = assemble.run(cfg)
     t_run = time.perf_counter() - t0
     arrays = result.histories.as_arrays()
     E = result.entire

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from controllers.analysis import REPORT_FREQUENCIES_HZ, loop_report
 from sstt_mj import paper_case as paper
-from sstt_mj import assemble as simulation
+from sstt_mj import assemble
 from sstt_mj.config import RunConfig
 from sstt_mj.coupling.loop import UnstableRunError
 
@@ -72,7 +72,7 @@ def results_table(chichi):
                      "| - | - | - | - | - | \"within its capabilities\" | - | - |")
     for mlabel, rlabel, ilabel, cfg in cases(chichi):
         try:
-            s = simulation.run(cfg).summary
+            s = assemble.run(cfg).summary
         except UnstableRunError as exc:
             lines.append(f"| {mlabel} | {rlabel} | {ilabel} | unstable: stopped at "
                          f"t = {exc.time_s:.2f} s ({exc.detail}) | | | | | | | | |")
@@ -133,7 +133,7 @@ def compensator_block(chichi):
         for kind in ("none", "polynomial", "feedforward", "adaptive"):
             cfg = RunConfig().replace(motion=motion, rig=rig, cms=cms, compensator={"kind": kind})
             try:
-                s = simulation.run(cfg).summary
+                s = assemble.run(cfg).summary
             except UnstableRunError as exc:
                 lines.append(f"| {label} | {kind} | unstable at t = {exc.time_s:.2f} s | | | | | |")
                 continue

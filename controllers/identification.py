@@ -91,11 +91,13 @@ def white_noise_test(actuator_or_rig_step, duration_s: float, rate_hz: float,
 
 # ---- 2. the frequency response ----------------------------------------------------------
 def empirical_frf(command, force, rate_hz: float, nperseg: int = 16384):
-    """H1 estimate of the frequency response, force over command.
+    """H1 estimate of the frequency response, output ``force`` over input ``command``.
 
     ``H1 = Pxy / Pxx`` with ``Pxy`` the cross spectral density (``scipy.signal.csd``) and
-    ``Pxx`` the command's power spectral density (``scipy.signal.welch``), Hann window, 50 %
-    overlap; unbiased by noise on the force.
+    ``Pxx`` the input's power spectral density (``scipy.signal.welch``), Hann window, 50 %
+    overlap; unbiased by noise on the output. The one H1 estimate of sstt_mj: the actuator's
+    identification (valve command to force) and the closed loop's FRF measured on the rig
+    (reference to measured force, :mod:`sstt_mj.lab.frf`) both use it.
 
     Returns
     -------

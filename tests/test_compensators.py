@@ -6,7 +6,7 @@ import pytest
 from controllers import compensators as C
 from controllers.models import closed_loop_tf
 from sstt_mj.paper_case import FIRST_FREQUENCY_HZ, controller_tf, plant_tf
-from sstt_mj import assemble as simulation
+from sstt_mj import assemble
 from sstt_mj.config import RunConfig
 from sstt_mj.metrics import summarize
 from sstt_mj.structure.entire import entire_response
@@ -106,7 +106,7 @@ def test_the_run_builds_the_compensator_its_configuration_names():
     compensator steps bit for bit like one built here from the same physical arguments."""
     cfg = RunConfig().replace(compensator={"kind": "feedforward", "order": 3,
                                            "rolloff_hz": 80.0})
-    built = simulation.build_loop(cfg, simulation.building_from(cfg)).compensator
+    built = assemble.build_loop(cfg, assemble.building_from(cfg)).compensator
     mine = C.build_compensator("feedforward", DT, T, F1, order=3, rolloff_hz=80.0)
     x = np.sin(np.arange(500) * 0.05) * 100.0
     assert [built.step(v, 0.0) for v in x] == [mine.step(v, 0.0) for v in x]
@@ -115,14 +115,14 @@ def test_the_run_builds_the_compensator_its_configuration_names():
 @pytest.fixture(scope="module")
 def default_case():
     cfg = RunConfig().replace(motion={"duration_s": 20.0})
-    building = simulation.building_from(cfg)
-    motion, _ = simulation.prepare_motion(cfg)
-    return cfg, building, simulation.physics_samples(motion, DT, 4)
+    building = assemble.building_from(cfg)
+    motion, _ = assemble.prepare_motion(cfg)
+    return cfg, building, assemble.physics_samples(motion, DT, 4)
 
 
 def _top_disp_error(case, compensator: dict):
     cfg, building, ag = case
-    loop = simulation.build_loop(cfg.replace(compensator=compensator), building)
+    loop = assemble.build_loop(cfg.replace(compensator=compensator), building)
     H = loop.run(ag, DT)
     entire = entire_response(building, H.ground_accel, DT)
     return summarize(entire, H, DT, 0.078)["rms_error_percent"]["top"]["displacement"]

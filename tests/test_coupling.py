@@ -10,7 +10,7 @@ from controllers.models import closed_loop_tf
 from sstt_mj.paper_case import controller_tf, plant_tf
 from controllers.realization import StateSpaceFilter
 from controllers.force_controller import ForceController
-from sstt_mj import assemble as simulation
+from sstt_mj import assemble
 from sstt_mj.experimental.actuator import IdentifiedActuator
 from sstt_mj.config import RunConfig
 
@@ -18,7 +18,7 @@ SHORT = {"duration_s": 8.0}
 
 
 def run(**interface):
-    return simulation.run(RunConfig().replace(motion=SHORT, interface=interface))
+    return assemble.run(RunConfig().replace(motion=SHORT, interface=interface))
 
 
 def test_ideal_interface_without_lag_is_the_entire_structure():
@@ -42,7 +42,7 @@ def test_one_step_lag_costs_little_but_not_nothing():
     e1 = run(model="ideal", delay_steps=1).summary["rms_error_percent"]["top"]["displacement"]
     cfg = RunConfig().replace(motion=SHORT, interface={"model": "ideal"},
                               integration={"dt_s": 5e-4, "substeps": 2})
-    e2 = simulation.run(cfg).summary["rms_error_percent"]["top"]["displacement"]
+    e2 = assemble.run(cfg).summary["rms_error_percent"]["top"]["displacement"]
     assert 1e-3 < e1 < 2.0
     assert e1 / e2 == pytest.approx(2.0, rel=0.15)
 
@@ -118,7 +118,7 @@ exceeds within the first seconds (README), so that the run is the linear loop th
 def test_mujoco_rig_without_sensor_noise_meets_condition_2_exactly():
     """Without accelerometer noise the computational floors are driven by floor i's true
     absolute acceleration: condition 2 is exactly zero (no tolerance: the same numbers)."""
-    r = simulation.run(RunConfig().replace(**MUJOCO_8S))
+    r = assemble.run(RunConfig().replace(**MUJOCO_8S))
     H = r.histories
     assert np.array_equal(H.separation_accel, H.computational_base_accel)
     assert np.max(np.abs(H.separation_accel)) > 1.0
@@ -136,7 +136,7 @@ def test_accelerometer_noise_shows_in_condition_2_as_its_closed_form():
     far the statistics could put it (measured: 0.9 %)."""
     sigma = 0.05
     cfg = RunConfig().replace(**MUJOCO_8S).replace(rig={"accel_noise_rms_m_s2": sigma})
-    r = simulation.run(cfg)
+    r = assemble.run(cfg)
     H = r.histories
     n = len(H.t)
     closed_form = 100 * sigma / np.max(np.abs(H.separation_accel))
@@ -158,7 +158,7 @@ def test_a_diverging_run_stops_early_with_a_clear_status():
     cfg = RunConfig().replace(motion={"duration_s": 20.0}, interface={
         "controller_den": [0.1, 34.4, 5.3394e3, 7.956e4, 0.0]})
     with pytest.raises(UnstableRunError) as exc:
-        simulation.run(cfg)
+        assemble.run(cfg)
     assert 0 < exc.value.time_s < 20.0
     assert "diverged" in str(exc.value)
 
@@ -169,6 +169,6 @@ def test_added_delay_shows_in_J1():
     correlation peak is refined to well under a sample, so 0.1 ms."""
     s0 = run(model="ideal").summary["interface_force"]["J1_ms"]
     cfg = RunConfig().replace(motion=SHORT, interface={"model": "ideal", "added_delay_s": 0.005})
-    s5 = simulation.run(cfg).summary["interface_force"]["J1_ms"]
+    s5 = assemble.run(cfg).summary["interface_force"]["J1_ms"]
     assert s0 == pytest.approx(1.0, abs=0.1)
     assert s5 == pytest.approx(6.0, abs=0.1)

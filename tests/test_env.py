@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from sstt_mj import assemble as simulation
+from sstt_mj import assemble
 from sstt_mj.config import RunConfig
 from sstt_mj.lab.environment import act, make_environment
 
@@ -11,11 +11,11 @@ def test_env_with_the_papers_controller_reproduces_the_coupling_loop():
     """Same controller object type, same commands, same arithmetic: the histories must be
     identical to the last bit, and the episode ends with the motion."""
     cfg = RunConfig().replace(motion={"duration_s": 2.0})
-    reference = simulation.run(cfg).histories
+    reference = assemble.run(cfg).histories
 
     env = make_environment(cfg)
     physics = env.physics
-    controller = simulation.build_loop(cfg, simulation.building_from(cfg)).controller
+    controller = assemble.build_loop(cfg, assemble.building_from(cfg)).controller
     controller.reset()
     ts = env.reset()
     rewards, steps = [], 0

@@ -263,7 +263,7 @@ def test_servo_table_tracks_with_visible_error():
 # ---- against the twin and the entire structure ------------------------------------------------
 def _pair(**over):
     """The same configuration on the twin and on the MuJoCo rig (stops off): the histories
-    of both and the entire-structure reference (what simulation.run does, keeping the rig
+    of both and the entire-structure reference (what assemble.run does, keeping the rig
     to check its warnings)."""
     out = []
     for kind in ("twin", "mujoco"):

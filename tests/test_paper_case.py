@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from sstt_mj import assemble as simulation
+from sstt_mj import assemble
 from sstt_mj.config import RunConfig
 
 pytestmark = pytest.mark.slow
@@ -16,7 +16,7 @@ def chichi(ground_motions_dir):
 
 def test_exact_coupling_reproduces_the_entire_structure_over_90_s(chichi):
     """Round-off stays round-off over 90 000 steps (1e-9 of the peak)."""
-    r = simulation.run(RunConfig().replace(motion={"file": chichi},
+    r = assemble.run(RunConfig().replace(motion={"file": chichi},
                                            interface={"model": "ideal", "delay_steps": 0}))
     H, E = r.histories, r.entire
     assert H.t[-1] == pytest.approx(90.0, abs=0.01)
@@ -29,7 +29,7 @@ def test_paper_cms_case_is_stable_and_of_the_papers_order(chichi):
     the corrected controller must stay stable and within a factor 5 of those figures; the
     CMS lag must show as a J1 delay between 10 and 50 ms (the loop's phase at 2.5 Hz
     corresponds to ~26 ms)."""
-    s = simulation.run(RunConfig().replace(motion={"file": chichi})).summary
+    s = assemble.run(RunConfig().replace(motion={"file": chichi})).summary
     top = s["rms_error_percent"]["top"]
     for q, paper in (("displacement", 9.59), ("velocity", 10.08), ("acceleration", 9.64)):
         assert paper / 5 < top[q] < paper * 5, (q, top[q])
@@ -42,7 +42,7 @@ def test_feedforward_compensation_on_the_mujoco_rig_reaches_one_percent(chichi):
     discretisation and the base-shear predictor (measured ~0.05 %); 1 % is the goal."""
     cfg = RunConfig().replace(motion={"file": chichi}, compensator={"kind": "feedforward"},
                               rig={"kind": "mujoco", "end_stops": False})
-    s = simulation.run(cfg).summary
+    s = assemble.run(cfg).summary
     for q, v in s["rms_error_percent"]["top"].items():
         assert v < 1.0, (q, v)
     assert s["rig"]["mujoco_warnings"] == {} or not any(s["rig"]["mujoco_warnings"].values())

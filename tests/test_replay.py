@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from sstt_mj import assemble as simulation
+from sstt_mj import assemble
 from sstt_mj.config import RunConfig
 from sstt_mj.outputs.files import load_histories
 from sstt_mj.outputs.replay import DEFAULT_MAGNIFICATION
@@ -15,7 +15,7 @@ rc = pytest.importorskip("rerun.chunk")
 @pytest.fixture(scope="module")
 def run_folder(tmp_path_factory):
     folder = tmp_path_factory.mktemp("replay") / "run"
-    result = simulation.run(RunConfig().replace(motion={"duration_s": 3.0}))
+    result = assemble.run(RunConfig().replace(motion={"duration_s": 3.0}))
     write_run(result, folder)
     return folder
 

@@ -26,6 +26,7 @@ import numpy as np
 import scipy.signal
 
 from controllers.design import loops
+from controllers.identification import empirical_frf
 from sstt_mj.paper_case import controller_tf, plant_tf
 
 from sstt_mj.config import RunConfig
@@ -82,10 +83,7 @@ def measure(cfg: RunConfig | None = None, duration_s: float = 60.0, rms_n: float
         step(r[k], table_at_rest, record, k)   # the reference moves every sample
         stroke[k + 1] = rig.sample().stroke
     nper = int(segment_s * rate)
-    f, pry = scipy.signal.csd(r, y, fs=rate, nperseg=nper)
-    _, prr = scipy.signal.welch(r, fs=rate, nperseg=nper)
-    _, coh = scipy.signal.coherence(r, y, fs=rate, nperseg=nper)
-    H = pry / np.where(prr > 0, prr, np.inf)
+    f, H, coh = empirical_frf(r, y, rate, nperseg=nper)
     itf = cfg.interface
     T, Td, _ = loops(plant_tf(), controller_tf(itf.controller_reading, den=itf.controller_den
                                                or None), rate, itf.discretization)

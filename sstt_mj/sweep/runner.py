@@ -304,7 +304,7 @@ def run_point(config: dict) -> dict:
         ``status`` ("ok", "unstable", "error"), ``error``, ``unstable_time_s``,
         ``wall_time_s`` and the flattened summary metrics (see :data:`METRICS`).
     """
-    from sstt_mj import assemble as simulation
+    from sstt_mj import assemble
     from sstt_mj.coupling.loop import UnstableRunError
 
     t0 = time.perf_counter()
@@ -312,7 +312,7 @@ def run_point(config: dict) -> dict:
     try:
         cfg = RunConfig.from_dict(config)
         row["stroke_limit_mm"] = cfg.cms.stroke_limit_m * 1e3
-        summary = simulation.run(cfg).summary
+        summary = assemble.run(cfg).summary
     except UnstableRunError as exc:
         row.update(status="unstable", error=str(exc), unstable_time_s=float(exc.time_s))
     except Exception as exc:  # a failed run is a result, not the end of the sweep
