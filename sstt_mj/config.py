@@ -19,6 +19,7 @@ import tomli_w
 
 from controllers.compensators import KINDS as COMPENSATORS
 from sstt_mj import paper_case as paper
+from sstt_mj.experimental.rig_options import MuJoCoRigOptions
 from sstt_mj.structure.building import DAMPING_MODELS
 
 
@@ -178,38 +179,42 @@ class CmsConfig:
             _check(getattr(self, name) > 0, f"cms.{name}", "must be > 0")
 
 
+_RIG = MuJoCoRigOptions()
+"""The MuJoCo rig's defaults: the ``[rig]`` section's defaults are these."""
+
+
 @dataclass(frozen=True)
 class RigConfig:
     kind: str = "twin"
     """"twin": the numerical experimental substructure (the paper's method);
     "mujoco": the MuJoCo virtual rig (assets/mjcf)."""
-    table: str = "ideal"
+    table: str = _RIG.table
     """MuJoCo rig table drive: "ideal" (acceleration = ground motion) or "servo"."""
-    servo_bandwidth_hz: float = 10.0
+    servo_bandwidth_hz: float = _RIG.servo_bandwidth_hz
     """Closed-loop bandwidth of the servo table's displacement controller [Hz]."""
-    servo_damping_ratio: float = 0.7
-    table_mass_kg: float = 500.0
+    servo_damping_ratio: float = _RIG.servo_damping_ratio
+    table_mass_kg: float = _RIG.table_mass_kg
     """Moving mass of the shake table platen [kg] (servo mode)."""
-    end_stops: bool = True
+    end_stops: bool = _RIG.end_stops
     """Simulate the actuator's end stops at +-stroke; false lets the stroke run free
     (the run still reports the demand against the real stroke)."""
-    stop_stiffness_n_per_m: float = 5.0e7
+    stop_stiffness_n_per_m: float = _RIG.stop_stiffness_n_per_m
     """Stiffness of an end stop's contact [N/m]."""
-    stop_damping_ratio: float = 0.2
-    mount_stiffness_n_per_m: float = 0.0
+    stop_damping_ratio: float = _RIG.stop_damping_ratio
+    mount_stiffness_n_per_m: float = _RIG.mount_stiffness_n_per_m
     """Flexibility of the actuator's mount on floor i [N/m]; 0 for a rigid mount. A plant
     mismatch: the identified Eqn 3.1 knows nothing of it."""
-    mount_damping_ratio: float = 0.02
-    load_cell: str = "piston"
+    mount_damping_ratio: float = _RIG.mount_damping_ratio
+    load_cell: str = _RIG.load_cell
     """Where the MuJoCo rig's load cell sits: "piston" (in line with the rod, the paper's
     911D) or "mount" (between the actuator's flexible mount and floor i, so that the
     controller feeds back the mount's dynamics; needs mount_stiffness_n_per_m > 0)."""
-    piston_friction_n: float = 0.0
+    piston_friction_n: float = _RIG.piston_friction_n
     """Coulomb friction of the piston's seals [N]; 0 for none (a plant mismatch)."""
-    noise_seed: int = 0
-    accel_noise_rms_m_s2: float = 0.0
-    force_noise_rms_n: float = 0.0
-    displacement_noise_rms_m: float = 0.0
+    noise_seed: int = _RIG.noise_seed
+    accel_noise_rms_m_s2: float = _RIG.accel_noise_rms_m_s2
+    force_noise_rms_n: float = _RIG.force_noise_rms_n
+    displacement_noise_rms_m: float = _RIG.displacement_noise_rms_m
 
     def validate(self) -> None:
         w = "rig"

@@ -151,8 +151,6 @@ def test_rig_frf_runs_the_written_out_loop():
 def test_force_test_runs_the_written_out_loop():
     """sstt force-test against the hand-written loop from the same start (the mass's start
     velocity the test reports)."""
-    import mujoco
-
     from sstt_mj.lab.force_test import run_force_test
 
     res = run_force_test(duration_s=1.0, steady_from_s=0.5)
@@ -162,8 +160,7 @@ def test_force_test_runs_the_written_out_loop():
     rig = loop.rig
     rig.reset(0.0)
     loop.controller.reset()
-    rig.data.qvel[rig._vp] = res["summary"]["displacement"]["mass_start_velocity_m_s"]
-    mujoco.mj_forward(rig.model, rig.data)
+    rig.set_piston_velocity(res["summary"]["displacement"]["mass_start_velocity_m_s"])
     r = res["reference"]
     command, force = _written_out(rig, loop.controller, r[:-1], [0.0] * (len(r) - 1))
     force[0] = res["force"][0]

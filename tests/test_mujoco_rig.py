@@ -369,9 +369,7 @@ def test_sensor_noise_seeded_and_sized():
         for k in range(n):
             rig.step(0.0, 0.0)
             smp = rig.sample()
-            u, v, a, at, f, s = (smp.u, smp.v, smp.a_abs, smp.table_accel, smp.force,
-                                 smp.stroke)
-            out[k] = a[-1], at, rig.load_cell(), s
+            out[k] = smp.separation_accel, smp.table_accel, rig.load_cell(), smp.stroke
         assert_no_warnings(rig.data)
         return out
 
@@ -386,7 +384,7 @@ def test_sensor_noise_seeded_and_sized():
 
 # ---- rendering --------------------------------------------------------------------------------
 def test_render_run_writes_frames(tmp_path):
-    """A 1 s run folder renders offscreen (EGL) to a video or PNG frames, with the
+    """A 1 s run folder renders offscreen (EGL) to an MP4, with the
     magnification written beside it."""
     render = pytest.importorskip("sstt_mj.outputs.render")
     PAPER.save(tmp_path / "config.toml")
@@ -398,15 +396,12 @@ def test_render_run_writes_frames(tmp_path):
         out = render.render_run(tmp_path, fps=4, width=160, height=120, magnification=5.0)
     except Exception as exc:  # no EGL on this machine
         pytest.skip(f"offscreen rendering unavailable: {exc}")
-    assert out.exists()
-    if out.is_dir():
-        assert len(list(out.glob("frame_*.png"))) == 5
-    else:  # an MP4 through PyAV: 1 s at 4 fps is 5 frames of the requested size
-        import av
-        with av.open(str(out)) as video:
-            frames = [f.to_ndarray(format="rgb24") for f in video.decode(video=0)]
-        assert len(frames) == 5 and frames[0].shape == (120, 160, 3)
-        assert frames[0].std() > 1.0   # a picture, not a blank buffer
+    assert out.exists() and out.suffix == ".mp4"
+    import av   # 1 s at 4 fps is 5 frames of the requested size
+    with av.open(str(out)) as video:
+        frames = [f.to_ndarray(format="rgb24") for f in video.decode(video=0)]
+    assert len(frames) == 5 and frames[0].shape == (120, 160, 3)
+    assert frames[0].std() > 1.0   # a picture, not a blank buffer
     assert "5x" in (out.parent / "render_info.txt").read_text()
 
 

@@ -44,14 +44,14 @@ exactly the rigid one)
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
 from sstt_mj.experimental.assets import mjcf_dir
 from sstt_mj.experimental.interface import RigSample
-from sstt_mj.experimental.table import TABLE_DRIVES, IdealTable, ServoTable
+from sstt_mj.experimental.rig_options import LOAD_CELL_POSITIONS, MuJoCoRigOptions  # noqa: F401
+from sstt_mj.experimental.table import IdealTable, ServoTable
 from sstt_mj.structure.building import ShearBuilding
 
 RIG_XML = "rig.xml"
@@ -82,65 +82,6 @@ def mount_effective_mass(floor_mass: float, cylinder_mass: float = CYLINDER_MASS
     """
     slab = floor_mass - cylinder_mass
     return cylinder_mass * slab / (cylinder_mass + slab)
-
-
-LOAD_CELL_POSITIONS = ("piston", "mount")
-
-
-@dataclass(frozen=True)
-class MuJoCoRigOptions:
-    """How the MuJoCo rig is built beyond the physics of the test (the ``[rig]`` keys of
-    the same names; the defaults are those of ``RigConfig``).
-
-    Attributes
-    ----------
-    table : {"ideal", "servo"}
-        The table drive (:mod:`sstt_mj.experimental.table`).
-    table_mass_kg : float
-        The platen's mass [kg].
-    servo_bandwidth_hz, servo_damping_ratio : float
-        The servo table's closed loop [Hz, -].
-    end_stops : bool
-        The piston's travel limited at +-stroke limit by stops.
-    stop_stiffness_n_per_m, stop_damping_ratio : float
-        An end stop's contact [N/m, -] (:func:`stop_solref`).
-    mount_stiffness_n_per_m, mount_damping_ratio : float
-        The actuator's mount on floor i [N/m, -]; stiffness 0 for a rigid mount.
-    load_cell : {"piston", "mount"}
-        In line with the piston rod, or between the flexible mount and floor i.
-    piston_friction_n : float
-        Coulomb friction of the piston's seals [N]; 0 for none.
-    noise_seed : int
-        Seed of the sensor noise (restarted at every :meth:`MuJoCoRig.reset`).
-    accel_noise_rms_m_s2, force_noise_rms_n, displacement_noise_rms_m : float
-        RMS of the white noise on the accelerometers, the load cell and the LVDTs.
-    """
-
-    table: str = "ideal"
-    table_mass_kg: float = 500.0
-    servo_bandwidth_hz: float = 10.0
-    servo_damping_ratio: float = 0.7
-    end_stops: bool = True
-    stop_stiffness_n_per_m: float = 5.0e7
-    stop_damping_ratio: float = 0.2
-    mount_stiffness_n_per_m: float = 0.0
-    mount_damping_ratio: float = 0.02
-    load_cell: str = "piston"
-    piston_friction_n: float = 0.0
-    noise_seed: int = 0
-    accel_noise_rms_m_s2: float = 0.0
-    force_noise_rms_n: float = 0.0
-    displacement_noise_rms_m: float = 0.0
-
-    def __post_init__(self) -> None:
-        if self.table not in TABLE_DRIVES:
-            raise ValueError(f"table must be one of {TABLE_DRIVES}, got {self.table!r}")
-        if self.load_cell not in LOAD_CELL_POSITIONS:
-            raise ValueError(f"load_cell must be one of {LOAD_CELL_POSITIONS}, "
-                             f"got {self.load_cell!r}")
-        if self.load_cell == "mount" and not self.mount_stiffness_n_per_m > 0:
-            raise ValueError("load_cell 'mount' needs a flexible mount "
-                             "(mount_stiffness_n_per_m > 0)")
 
 
 # ---- the model ----------------------------------------------------------------------------
@@ -455,6 +396,18 @@ class MuJoCoRig:
     def load_cell(self) -> float:
         """Measured interface force on the separation floor ``f_m`` [N] (``-F``)."""
         return self._force
+
+    def set_piston_velocity(self, velocity: float) -> None:
+        """Start the controlled mass moving relative to the cylinder at ``velocity`` [m/s]
+        (after :meth:`reset`; the force test starts the mass at its steady mean velocity)."""
+        self.data.qvel[self._vp] = velocity
+        mujoco.mj_forward(self.model, self.data)
+
+    def mass_displacement(self) -> float:
+        """The controlled mass's displacement relative to the table [m], without noise: the
+        sum of the nested slides from floor 1 to the piston."""
+        q = self.data.qpos
+        return float(q.sum() - q[self._qt])
 
     def floor_force(self) -> float:
         """Force on floor i's slab [N] in the ``f_m`` sense, without noise.

@@ -137,19 +137,15 @@ def run_force_test(cfg: RunConfig | None = None, amplitude_n: float = 89.0,
     v0 = np.mean(np.cumsum(f_lin)[ss]) / (m_a * rate)
     force_loop = ForceLoop(rig, ctrl)
     force_loop.reset(0.0)
-    import mujoco
-
-    rig.data.qvel[rig._vp] = v0
-    mujoco.mj_forward(rig.model, rig.data)
+    rig.set_piston_velocity(v0)
     y, ff, held, stroke, xm = (np.zeros(n + 1) for _ in range(5))
-    qpos, qt = rig.data.qpos, rig._qt
     y[0] = rig.load_cell()
     record, step, table_at_rest = (held, np.zeros(n + 1), y), force_loop.step, (0.0,)
     for k in range(n):
         step(r[k], table_at_rest, record, k)   # one sample: the reference moves every sample
         ff[k + 1] = rig.floor_force()
         stroke[k + 1] = rig.sample().stroke
-        xm[k + 1] = qpos.sum() - qpos[qt]  # nested slides: the mass relative to the table
+        xm[k + 1] = rig.mass_displacement()
     # the command computed at t_k (from y[k]) and held to t_{k+1}, at index k
     u = np.append(record[1][1:], 0.0)
     warnings = rig.warnings()
