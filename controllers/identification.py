@@ -26,7 +26,6 @@ and 4 kHz half a sample is 3.6 deg, most of the 5 deg budget, so this matters.
 from __future__ import annotations
 
 import csv
-import json
 from pathlib import Path
 
 import control as ct
