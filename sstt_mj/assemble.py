@@ -1,4 +1,10 @@
-"""Assemble and run a substructured test from a :class:`~sstt_mj.config.RunConfig`."""
+"""The only module that turns a :class:`~sstt_mj.config.RunConfig` into parts, and runs them.
+
+Every part (rig, actuator, controller, computational floors, compensator) takes plain
+physical arguments; the functions here read the configuration and make them. ``run`` is the
+route of ``sstt run``: prepare the motion, build the loop, run it beside the entire-structure
+reference, summarise.
+"""
 
 from __future__ import annotations
 
@@ -8,20 +14,21 @@ from pathlib import Path
 
 import numpy as np
 
-from sstt_mj.paper_case import controller_tf, plant_tf
-from controllers.realization import StateSpaceFilter
+from controllers.compensators import build_compensator
 from controllers.force_controller import ForceController, PassThrough
-
-from sstt_mj.experimental.actuator import IdealActuator, IdentifiedActuator
+from controllers.models import closed_loop_tf
+from controllers.realization import StateSpaceFilter
 from sstt_mj.computational import ComputationalSubstructure
 from sstt_mj.config import ConfigError, RunConfig
 from sstt_mj.coupling.loop import CouplingLoop, Histories, UnstableRunError
-from sstt_mj.motion.synthetic import default_motion
+from sstt_mj.experimental.actuator import IdealActuator, IdentifiedActuator
 from sstt_mj.experimental.twin import NumericalTwin
-from sstt_mj.motion.records import GroundMotion, load_motion
 from sstt_mj.metrics import summarize
-from sstt_mj.structure.entire import EntireResponse, entire_response
+from sstt_mj.motion.records import GroundMotion, load_motion
+from sstt_mj.motion.synthetic import default_motion
+from sstt_mj.paper_case import controller_tf, plant_tf
 from sstt_mj.structure.building import ShearBuilding
+from sstt_mj.structure.entire import EntireResponse, entire_response
 
 
 @dataclass
@@ -97,37 +104,70 @@ def build_rig(cfg: RunConfig, building: ShearBuilding, actuator):
                          it.gamma, it.beta)
 
 
-def build_loop(cfg: RunConfig, building: ShearBuilding) -> CouplingLoop:
-    it, itf = cfg.integration, cfg.interface
-    _, comp_sub = building.split(cfg.structure.split_floor)
-    rate = it.substeps / it.dt_s
+def physics_rate_hz(cfg: RunConfig) -> float:
+    """The rate of the force loop and of the rig's physics [Hz], ``substeps / dt``."""
+    return cfg.integration.substeps / cfg.integration.dt_s
+
+
+def plant_model(cfg: RunConfig):
+    """The actuator's identified transfer function (valve command to force): Eqn 3.1."""
+    return plant_tf()
+
+
+def controller_model(cfg: RunConfig):
+    """The force controller's continuous transfer function: Eqn 3.2 in the configured
+    reading, or with the configured denominator."""
+    itf = cfg.interface
+    return controller_tf(itf.controller_reading, den=itf.controller_den or None)
+
+
+def build_actuator(cfg: RunConfig):
+    """The actuator part: a perfect force source for the ideal interface, else the
+    identified plant at the physics rate, clamped at the force capacity; the configured
+    command delay in front of either."""
+    itf, rate = cfg.interface, physics_rate_hz(cfg)
     delay = int(round(itf.added_delay_s * rate))
     if itf.model == "ideal":
-        actuator, controller = IdealActuator(delay_samples=delay), PassThrough()
-    else:
-        actuator = IdentifiedActuator(rate, cfg.cms.force_capacity_n, delay_samples=delay)
-        den = itf.controller_den or None
-        filt = StateSpaceFilter.from_lti(controller_tf(itf.controller_reading, den=den),
-                                         rate, itf.discretization)
-        controller = ForceController(filt, itf.command_limit_v or None,
-                                     name=f"paper Eqn 3.2 ({itf.controller_reading})")
-    rig = build_rig(cfg, building, actuator)
-    comp = ComputationalSubstructure(comp_sub, it.dt_s, it.gamma, it.beta)
-    compensator = None
-    if cfg.compensator.kind != "none":
-        from controllers.compensators import build_compensator
-        from controllers.models import closed_loop_tf
+        return IdealActuator(delay_samples=delay)
+    return IdentifiedActuator(rate, cfg.cms.force_capacity_n, plant=plant_model(cfg),
+                              delay_samples=delay)
 
-        if itf.delay_steps == 0:
-            raise ConfigError("compensator: there is no lag to compensate with "
-                              "interface.delay_steps = 0")
-        c = cfg.compensator
-        T = (1.0 if itf.model == "ideal" else closed_loop_tf(
-            plant_tf(), controller_tf(itf.controller_reading, den=itf.controller_den or None)))
-        compensator = build_compensator(c.kind, it.dt_s, T, cfg.structure.first_frequency_hz,
-                                        c.order, c.delay_s, c.rolloff_hz, c.forgetting)
-    return CouplingLoop(rig, controller, comp, it.substeps, itf.delay_steps,
-                        it.divergence_limit_m, compensator)
+
+def build_controller(cfg: RunConfig):
+    """The force controller at the physics rate (the command is the reference for the
+    ideal interface)."""
+    itf = cfg.interface
+    if itf.model == "ideal":
+        return PassThrough()
+    filt = StateSpaceFilter.from_lti(controller_model(cfg), physics_rate_hz(cfg),
+                                     itf.discretization)
+    return ForceController(filt, itf.command_limit_v or None,
+                           name=f"paper Eqn 3.2 ({itf.controller_reading})")
+
+
+def build_compensator_of(cfg: RunConfig):
+    """The configured delay/lag compensator of the interface force, or None."""
+    c, itf = cfg.compensator, cfg.interface
+    if c.kind == "none":
+        return None
+    if itf.delay_steps == 0:
+        raise ConfigError("compensator: there is no lag to compensate with "
+                          "interface.delay_steps = 0")
+    T = 1.0 if itf.model == "ideal" else closed_loop_tf(plant_model(cfg), controller_model(cfg))
+    return build_compensator(c.kind, cfg.integration.dt_s, T,
+                             cfg.structure.first_frequency_hz, c.order, c.delay_s,
+                             c.rolloff_hz, c.forgetting)
+
+
+def build_loop(cfg: RunConfig, building: ShearBuilding) -> CouplingLoop:
+    """The coupling loop of ``cfg``: rig, controller, computational floors, compensator."""
+    it = cfg.integration
+    _, comp_sub = building.split(cfg.structure.split_floor)
+    rig = build_rig(cfg, building, build_actuator(cfg))
+    comp = ComputationalSubstructure(comp_sub, it.dt_s, it.gamma, it.beta)
+    return CouplingLoop(rig, build_controller(cfg), comp, it.substeps,
+                        cfg.interface.delay_steps, it.divergence_limit_m,
+                        build_compensator_of(cfg))
 
 
 def run(cfg: RunConfig, progress=None, keep_unstable: bool = False) -> RunResult:

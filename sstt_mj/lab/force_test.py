@@ -34,9 +34,9 @@ import numpy as np
 import scipy.signal
 
 from controllers.design import loops
-from sstt_mj.paper_case import controller_tf, plant_tf
 from controllers.realization import discretize
-
+from sstt_mj.assemble import (build_loop, building_from, controller_model, physics_rate_hz,
+                              plant_model)
 from sstt_mj.config import RunConfig
 from sstt_mj.coupling.force_loop import ForceLoop
 
@@ -69,14 +69,12 @@ def analytical(cfg: RunConfig, f_hz: float) -> dict:
     """The closed loop at ``f_hz``: gain and phase [deg] of the continuous loop, the 4 kHz
     loop and the 4 kHz loop with ``interface.added_delay_s`` in it (rounded to samples, as
     the actuator does)."""
-    itf, it = cfg.interface, cfg.integration
-    rate = it.substeps / it.dt_s
-    den = itf.controller_den or None
-    T, Td, _ = loops(plant_tf(), controller_tf(itf.controller_reading, den=den), rate,
-                     itf.discretization)
+    itf, rate = cfg.interface, physics_rate_hz(cfg)
+    P, C = plant_model(cfg), controller_model(cfg)
+    T, Td, _ = loops(P, C, rate, itf.discretization)
     d = int(round(itf.added_delay_s * rate))
-    Pd = discretize(plant_tf(), rate, "zoh")
-    Cd = discretize(controller_tf(itf.controller_reading, den=den), rate, itf.discretization)
+    Pd = discretize(P, rate, "zoh")
+    Cd = discretize(C, rate, itf.discretization)
     s = 2j * np.pi * f_hz
     z = np.exp(s / rate)
     Ld = complex(Pd(z)) * complex(Cd(z)) * z ** (-d)
@@ -112,8 +110,6 @@ def run_force_test(cfg: RunConfig | None = None, amplitude_n: float = 89.0,
         ``force`` (load cell), ``floor_force`` [N], ``command`` [V], ``stroke``,
         ``mass_disp`` (mass relative to the table) [m], ``analytical_force`` [N].
     """
-    from sstt_mj.assemble import build_loop, building_from
-
     cfg = (cfg or RunConfig()).replace(rig={"kind": "mujoco", "table": "ideal"},
                                        interface={"model": "cms"})
     if not 0 <= steady_from_s < duration_s:

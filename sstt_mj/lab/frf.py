@@ -27,8 +27,7 @@ import scipy.signal
 
 from controllers.design import loops
 from controllers.identification import empirical_frf
-from sstt_mj.paper_case import controller_tf, plant_tf
-
+from sstt_mj.assemble import build_loop, building_from, controller_model, plant_model
 from sstt_mj.config import RunConfig
 from sstt_mj.coupling.force_loop import ForceLoop
 
@@ -62,8 +61,6 @@ def measure(cfg: RunConfig | None = None, duration_s: float = 60.0, rms_n: float
         ``f``), ``errors`` {f: gain_db, phase_deg against Td and T}, ``peak_stroke_m``,
         ``mujoco_warnings``, ``t``, ``reference``, ``force``.
     """
-    from sstt_mj.assemble import build_loop, building_from
-
     cfg = cfg or RunConfig().replace(rig={"end_stops": False})
     cfg = cfg.replace(rig={"kind": "mujoco", "table": "ideal"}, interface={"model": "cms"})
     loop = build_loop(cfg, building_from(cfg))
@@ -84,9 +81,8 @@ def measure(cfg: RunConfig | None = None, duration_s: float = 60.0, rms_n: float
         stroke[k + 1] = rig.sample().stroke
     nper = int(segment_s * rate)
     f, H, coh = empirical_frf(r, y, rate, nperseg=nper)
-    itf = cfg.interface
-    T, Td, _ = loops(plant_tf(), controller_tf(itf.controller_reading, den=itf.controller_den
-                                               or None), rate, itf.discretization)
+    T, Td, _ = loops(plant_model(cfg), controller_model(cfg), rate,
+                     cfg.interface.discretization)
     s = 2j * np.pi * f
     out = {"f": f, "H": H, "coherence": coh, "T": T(s), "Td": Td(s), "rate_hz": rate,
            "duration_s": duration_s, "rms_n": rms_n, "band_hz": tuple(band_hz),

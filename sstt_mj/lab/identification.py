@@ -10,7 +10,7 @@ actuator model alone, or the MuJoCo rig with its table at rest (each command app
 from __future__ import annotations
 
 from controllers.identification import IdentificationError
-from sstt_mj.assemble import build_rig, building_from
+from sstt_mj.assemble import build_actuator, build_rig, building_from, physics_rate_hz
 from sstt_mj.config import RunConfig
 from sstt_mj.coupling.force_loop import ForceLoop
 from sstt_mj.experimental.actuator import IdentifiedActuator, PistonAtRest
@@ -45,10 +45,8 @@ class MuJoCoRigPlant:
 def mujoco_rig_plant(config=None, rate_hz: float = CONTROL_RATE_HZ) -> MuJoCoRigPlant:
     """:class:`MuJoCoRigPlant` of a configuration file (None: the paper case)."""
     cfg = RunConfig.load(config) if config else RunConfig()
-    cfg = cfg.replace(rig={"kind": "mujoco", "table": "ideal"})
-    phys = cfg.integration.substeps / cfg.integration.dt_s
+    cfg = cfg.replace(rig={"kind": "mujoco", "table": "ideal"}, interface={"model": "cms"})
+    phys = physics_rate_hz(cfg)
     if abs(phys - rate_hz) > 1e-9 * rate_hz:
         raise IdentificationError(f"the rig runs at {phys:g} Hz, not --rate {rate_hz:g}")
-    delay = int(round(cfg.interface.added_delay_s * phys))
-    act = IdentifiedActuator(phys, cfg.cms.force_capacity_n, delay_samples=delay)
-    return MuJoCoRigPlant(build_rig(cfg, building_from(cfg), act))
+    return MuJoCoRigPlant(build_rig(cfg, building_from(cfg), build_actuator(cfg)))
