@@ -74,7 +74,32 @@ class ForceLoop:
         ``record``: see the module docstring. Raises :class:`CommandRefused` (the refused
         command not applied, the samples before it applied) when ``check`` refuses one.
         """
-        # bound methods and locals: this runs 360 000 times in a 90 s paper case
+        # bound methods and locals, and one loop per case without tests inside: this runs
+        # 360 000 times in a 90 s paper case
+        ctrl_step, rig_step, load_cell = self.controller.step, self.rig.step, self.rig.load_cell
+        if self.check is not None:
+            return self._step_checked(reference, table_accels, record, at)
+        if not table_accels:
+            return self.command
+        if record is None:
+            for a_next in table_accels:
+                v = ctrl_step(reference, load_cell())
+                rig_step(v, a_next)
+        else:
+            ref_rec, cmd_rec, force_rec = record
+            k = at
+            for a_next in table_accels:
+                v = ctrl_step(reference, load_cell())
+                rig_step(v, a_next)
+                k += 1
+                ref_rec[k] = reference
+                cmd_rec[k] = v
+                force_rec[k] = load_cell()
+        self.command, self.table_accel = v, a_next
+        return v
+
+    def _step_checked(self, reference, table_accels, record, at) -> float:
+        """:meth:`step` with ``check`` called on every command before the valve."""
         ctrl_step, rig_step, load_cell = self.controller.step, self.rig.step, self.rig.load_cell
         check = self.check
         u, a = self.command, self.table_accel
@@ -84,10 +109,9 @@ class ForceLoop:
         try:
             for a_next in table_accels:
                 v = ctrl_step(reference, load_cell())
-                if check is not None:
-                    why = check(v, u)
-                    if why:
-                        raise CommandRefused(why, v, k - at)
+                why = check(v, u)
+                if why:
+                    raise CommandRefused(why, v, k - at)
                 rig_step(v, a_next)
                 u, a = v, a_next
                 k += 1

@@ -19,9 +19,10 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class RigSample:
-    """What a rig's sensors show now.
+    """What a rig's sensors show now (read it, do not change it: not frozen only because a
+    frozen dataclass costs 0.7 us more to make, once per structural step).
 
     Attributes
     ----------
