@@ -27,7 +27,8 @@ from sstt_mj.metrics import summarize
 from sstt_mj.motion.records import GroundMotion, load_motion
 from sstt_mj.motion.synthetic import default_motion
 from sstt_mj.paper_case import controller_tf, plant_tf
-from sstt_mj.structure.building import ShearBuilding
+from sstt_mj.structure.building import (NewmarkStabilityError, ShearBuilding,
+                                       check_newmark_stability)
 from sstt_mj.structure.entire import EntireResponse, entire_response
 
 
@@ -42,9 +43,20 @@ class RunResult:
 
 
 def building_from(cfg: RunConfig) -> ShearBuilding:
-    s = cfg.structure
-    return ShearBuilding(s.floors, s.floor_mass_kg, s.first_frequency_hz, s.damping_ratio,
-                         s.damping_model)
+    """The building of ``cfg.structure`` (the uniform shorthand or the per-floor lists),
+    checked against Newmark's stability limit at the configured step for the entire
+    structure and both substructures (:func:`check_newmark_stability`)."""
+    s, it = cfg.structure, cfg.integration
+    building = ShearBuilding(s.floors, s.floor_mass_kg, s.first_frequency_hz,
+                             s.damping_ratio, s.damping_model,
+                             floor_masses=s.floor_masses_kg,
+                             story_stiffnesses=s.story_stiffness_n_per_m,
+                             story_dampings=s.story_damping_n_s_per_m)
+    try:
+        check_newmark_stability(building, s.split_floor, it.dt_s, it.gamma, it.beta)
+    except NewmarkStabilityError as exc:
+        raise ConfigError(f"integration: {exc}") from None
+    return building
 
 
 def prepare_motion(cfg: RunConfig) -> tuple[GroundMotion, float]:
@@ -196,10 +208,15 @@ def run(cfg: RunConfig, progress=None, keep_unstable: bool = False) -> RunResult
     summary["motion"] = {"name": motion.name, "source": motion.source,
                          "scale_factor": factor, "pga_g": motion.pga_g,
                          "duration_s": float(H.t[-1]), "table_demand": demand}
+    _, zetas, _ = building.modes()
     summary["structure"] = {
+        "floor_masses_kg": building.masses.tolist(),
+        "story_stiffness_n_per_m": building.stiffnesses.tolist(),
+        "story_damping_n_s_per_m": building.dashpots.tolist(),
+        "damping_model": ("story dashpots" if building.story_dampings
+                          else building.damping_model),
         "natural_frequencies_hz": building.natural_frequencies_hz.tolist(),
-        "story_stiffness_n_per_m": building.story_stiffness,
-        "story_damping_n_s_per_m": building.story_damping}
+        "modal_damping_ratios": zetas.tolist()}
     summary["controller"] = {"name": getattr(loop.controller, "name", "?"),
                              "saturated_samples": int(loop.controller.saturated_samples),
                              "force_clamped_samples":

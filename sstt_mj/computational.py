@@ -13,7 +13,8 @@ class ComputationalSubstructure:
 
     ``step(a_gc)`` takes the absolute acceleration of floor ``i`` at the end of the step
     (compatibility condition 2) and returns the computational base shear
-    ``R_{i+1} = k y_{i+1} + c y'_{i+1}`` [N] at the end of the step, the reference of the
+    ``R_{i+1} = k_{i+1} y_{i+1} + c_{i+1} y'_{i+1}`` [N] (story ``i+1``'s own spring and
+    dashpot, whatever the building) at the end of the step, the reference of the
     interface force (condition 3). Coordinates ``y`` are relative to floor ``i``.
     """
 

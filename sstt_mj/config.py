@@ -47,12 +47,34 @@ def _check(cond: bool, where: str, msg: str) -> None:
 
 @dataclass(frozen=True)
 class StructureConfig:
+    """The building and its split.
+
+    The uniform paper building is the shorthand (``floor_mass_kg``, ``first_frequency_hz``,
+    ``damping_ratio`` in ``damping_model``). Your own building gives lists, one value per
+    floor or story, bottom first: each list replaces its shorthand, which must then stay at
+    its default (a changed shorthand beside its list is refused rather than ignored).
+    """
+
     floors: int = paper.FLOORS
     floor_mass_kg: float = paper.FLOOR_MASS_KG
+    """Mass of every floor [kg] (shorthand; replaced by floor_masses_kg)."""
     first_frequency_hz: float = paper.FIRST_FREQUENCY_HZ
+    """First fixed-base frequency [Hz]; sets the equal story stiffness (shorthand; replaced
+    by story_stiffness_n_per_m, with which the frequencies follow from the matrices)."""
     damping_ratio: float = paper.DAMPING_RATIO
+    """Damping ratio [-]: of mode 1 for "story" (stiffness-proportional story dashpots
+    c_j = a1 k_j, which keep the split exact for any building), of modes 1 and 2 for
+    "rayleigh". Not used with story_damping_n_s_per_m."""
     damping_model: str = "story"
     split_floor: int = paper.SPLIT_FLOOR
+    floor_masses_kg: tuple[float, ...] = ()
+    """Mass of floor j [kg], `floors` values (> 0); empty: floor_mass_kg on every floor."""
+    story_stiffness_n_per_m: tuple[float, ...] = ()
+    """Stiffness of story j [N/m] (between floors j-1 and j), `floors` values (> 0); empty:
+    equal stories giving first_frequency_hz."""
+    story_damping_n_s_per_m: tuple[float, ...] = ()
+    """Dashpot of story j [N s/m], `floors` values (>= 0); needs damping_model = "story" and
+    damping_ratio left at its default; empty: damping_ratio in damping_model."""
 
     def validate(self) -> None:
         w = "structure"
@@ -64,6 +86,26 @@ class StructureConfig:
                f"must be one of {DAMPING_MODELS}, got {self.damping_model!r}")
         _check(1 <= self.split_floor < self.floors, f"{w}.split_floor",
                f"must be in 1..{self.floors - 1}, got {self.split_floor}")
+        default = StructureConfig.__dataclass_fields__
+        for key, shorthand, what, positive in (
+                ("floor_masses_kg", ("floor_mass_kg",), "floor", True),
+                ("story_stiffness_n_per_m", ("first_frequency_hz",), "story", True),
+                ("story_damping_n_s_per_m", ("damping_ratio", "damping_model"), "story",
+                 False)):
+            values = getattr(self, key)
+            if not values:
+                continue
+            _check(len(values) == self.floors, f"{w}.{key}",
+                   f"needs one value per {what} ({self.floors} for floors = {self.floors}), "
+                   f"got {len(values)}")
+            for j, v in enumerate(values):
+                _check(math.isfinite(v) and (v > 0 if positive else v >= 0),
+                       f"{w}.{key}[{j}]", f"must be {'> 0' if positive else '>= 0'} and "
+                       f"finite, got {v:g} ({what} {j + 1})")
+            for short in shorthand:
+                _check(getattr(self, short) == default[short].default, f"{w}.{short}",
+                       f"{key} replaces it: leave {short} at its default "
+                       f"({default[short].default!r}) or drop {key}")
 
 
 @dataclass(frozen=True)
@@ -94,6 +136,10 @@ class IntegrationConfig:
     dt_s: float = paper.DT_S
     gamma: float = paper.NEWMARK_GAMMA
     beta: float = paper.NEWMARK_BETA
+    """Newmark's beta: 1/6 (linear acceleration, the paper's) is stable only for
+    omega dt <= 2 sqrt(3) (dt <= 0.551 of the shortest period), checked for the entire
+    structure and both substructures when the run is assembled; 0.25 (average
+    acceleration) is unconditionally stable."""
     substeps: int = paper.SUBSTEPS
     """Physics/controller samples per structural step (4 gives 4 kHz at dt = 1 ms)."""
     divergence_limit_m: float = 10.0

@@ -123,15 +123,17 @@ def build_spec(building: ShearBuilding, split_floor: int, *, cms_mass: float,
 
     # masses [kg]: the slab carries the whole floor mass (columns, cylinder are massless)
     spec.geom("platen").mass = options.table_mass_kg
+    masses = building.masses
     for j in range(1, n + 1):
-        spec.geom(f"floor{j}_slab").mass = building.floor_mass
+        spec.geom(f"floor{j}_slab").mass = float(masses[j - 1])
     spec.geom("cms_block").mass = cms_mass
 
     # stories: spring and dashpot of each story on its drift joint
+    k, c = building.stiffnesses, building.dashpots
     for j in range(1, n + 1):
         joint = spec.joint(f"story{j}")
-        joint.stiffness = [building.story_stiffness, 0.0, 0.0]
-        joint.damping = [building.story_damping, 0.0, 0.0]
+        joint.stiffness = [float(k[j - 1]), 0.0, 0.0]
+        joint.damping = [float(c[j - 1]), 0.0, 0.0]
     if building.mass_proportional_coefficient:
         _add_rayleigh_dashpots(spec, n, building)
 
@@ -141,7 +143,7 @@ def build_spec(building: ShearBuilding, split_floor: int, *, cms_mass: float,
     piston.range = [-stroke_limit, stroke_limit]
     piston.limited = (mujoco.mjtLimited.mjLIMITED_TRUE if o.end_stops
                       else mujoco.mjtLimited.mjLIMITED_FALSE)
-    m_eff = 1.0 / (1.0 / cms_mass + 1.0 / building.floor_mass)
+    m_eff = 1.0 / (1.0 / cms_mass + 1.0 / float(masses[n - 1]))  # floor i's own mass
     piston.solref_limit = stop_solref(o.stop_stiffness_n_per_m, o.stop_damping_ratio, m_eff)
     d = STOP_IMPEDANCE
     piston.solimp_limit = [d, d, 0.001, 0.5, 2.0]
@@ -170,15 +172,17 @@ def _add_mount(spec: mujoco.MjSpec, n: int, building: ShearBuilding, k: float,
                damping_ratio: float) -> None:
     """The cylinder on a slide ``mount`` (stiffness ``k`` [N/m]) on floor n, with mass; the
     controlled mass on the cylinder."""
-    m_eff = mount_effective_mass(building.floor_mass)
-    if not building.floor_mass > CYLINDER_MASS_KG:
-        raise ValueError(f"a flexible mount needs floor mass > {CYLINDER_MASS_KG} kg")
+    floor_mass = float(building.masses[n - 1])  # floor i's own mass holds the cylinder
+    if not floor_mass > CYLINDER_MASS_KG:
+        raise ValueError(f"a flexible mount needs floor {n}'s mass > {CYLINDER_MASS_KG} kg, "
+                         f"got {floor_mass:g} kg")
+    m_eff = mount_effective_mass(floor_mass)
     cyl = spec.body("cylinder")
     joint = cyl.add_joint(name="mount", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0])
     joint.stiffness = [k, 0.0, 0.0]
     joint.damping = [2.0 * damping_ratio * np.sqrt(k * m_eff), 0.0, 0.0]
     spec.geom("cylinder_barrel").mass = CYLINDER_MASS_KG
-    spec.geom(f"floor{n}_slab").mass = building.floor_mass - CYLINDER_MASS_KG
+    spec.geom(f"floor{n}_slab").mass = floor_mass - CYLINDER_MASS_KG
     offset = np.asarray(spec.body("cms_mass").pos) - np.asarray(cyl.pos)
     _move_body(spec, "cms_mass", cyl)
     spec.body("cms_mass").pos = offset
@@ -192,7 +196,8 @@ def build_model(building: ShearBuilding, split_floor: int, *, cms_mass: float,
     Parameters
     ----------
     building : ShearBuilding
-        Floor mass, story stiffness and damping. Rayleigh damping's mass-proportional
+        Floor masses, story stiffnesses and dashpots (each floor's slab and each story
+        joint from the building's own lists). Rayleigh damping's mass-proportional
         part becomes a dashpot from every floor to the table (a fixed tendon), the
         experimental part of ``a0 M`` exactly as the twin has it.
     split_floor : int
@@ -273,7 +278,7 @@ def _add_rayleigh_dashpots(spec: mujoco.MjSpec, n: int, building: ShearBuilding)
     a0 = building.mass_proportional_coefficient
     for j in range(1, n + 1):
         tendon = spec.add_tendon(name=f"rayleigh_floor{j}")
-        tendon.damping = [a0 * building.floor_mass, 0.0, 0.0]
+        tendon.damping = [a0 * float(building.masses[j - 1]), 0.0, 0.0]
         for k in range(1, j + 1):
             tendon.wrap_joint(f"story{k}", 1.0)
 

@@ -30,7 +30,8 @@ class NumericalTwin:
     Parameters
     ----------
     sub : LinearSubstructure
-        The experimental floors (from :meth:`ShearBuilding.split`).
+        The experimental floors (from :meth:`ShearBuilding.split`): their own masses,
+        story stiffnesses and dashpots, uniform or floor by floor.
     actuator : Actuator
         Turns the valve command and the piston's motion into the interface force ``f_m``
         [N] (:mod:`sstt_mj.experimental.actuator`).

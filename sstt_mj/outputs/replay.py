@@ -240,11 +240,17 @@ def _blueprint(rrb, magnification, duration_s):
 def _info(cfg, summary, magnification, scene_dt):
     top = summary["rms_error_percent"]["top"]
     st = summary["stroke"]
+    b = summary.get("structure", {})
+    building = (["* floor masses " + ", ".join(f"{m:g}" for m in b["floor_masses_kg"])
+                 + " kg; story stiffnesses " + ", ".join(f"{k / 1e3:.4g}"
+                                                         for k in b["story_stiffness_n_per_m"])
+                 + f" kN/m; first mode {b['natural_frequencies_hz'][0]:.3g} Hz"]
+                if "floor_masses_kg" in b else [])
     return "\n".join([
         "# sstt_mj run",
         f"* motion: {summary['motion']['name']} x {summary['motion']['scale_factor']:.4f}",
         f"* {cfg.structure.floors} floors split at {cfg.structure.split_floor}, interface "
-        f"{cfg.interface.model}, rig {cfg.rig.kind}",
+        f"{cfg.interface.model}, rig {cfg.rig.kind}", *building,
         f"* **3D scene: story drifts magnified x{magnification:g}; table and stroke to "
         f"scale; poses every {scene_dt * 1e3:g} ms**",
         f"* top-floor RMS error (Eqn 4.1): {top['displacement']:.2f} / {top['velocity']:.2f}"

@@ -68,9 +68,10 @@ def describe_config(cfg) -> str:
                       f"'{itf.controller_reading}', {itf.discretization})")
     lag = ("solved together each step (no lag)" if itf.delay_steps == 0
            else "fed to the experimental substructure one step after it is computed")
+    from sstt_mj.assemble import building_from
+
     return (
-        f"A {s.floors}-floor shear building ({s.floor_mass_kg:g} kg floors, first mode "
-        f"{s.first_frequency_hz:g} Hz, {s.damping_ratio * 100:g} % {s.damping_model} damping) "
+        f"A {building_from(cfg).describe()} "
         f"split at floor {s.split_floor}: floors 1-{s.split_floor} on the "
         f"{'MuJoCo rig' if cfg.rig.kind == 'mujoco' else 'numerical twin'} "
         f"({cfg.rig.table} table), floors {s.split_floor + 1}-{s.floors} integrated by Newmark "

@@ -12,18 +12,38 @@ entire structure in ``u`` coordinates are Eqn 2.1 of the paper::
 with ``M = diag(m)``, ``K`` the tridiagonal matrix of story stiffnesses and ``C`` the
 damping matrix. The story restoring force is ``R_j = k_j x_j + c_j x_j'``.
 
+Your building
+-------------
+The uniform paper building is the shorthand: ``floors``, ``floor_mass`` and
+``first_frequency_hz`` (the equal story stiffness is chosen to give it). Per-floor masses
+``floor_masses`` [kg] and per-story stiffnesses ``story_stiffnesses`` [N/m] (story ``j``
+between floor ``j-1`` and floor ``j``, bottom first) replace ``floor_mass`` and
+``first_frequency_hz``; the frequencies then follow from the matrices.
+:meth:`ShearBuilding.from_lists` builds one from the lists alone.
+
 Damping models
 --------------
+``story_dampings`` given (per-story dashpots ``c_j`` [N s/m])
+    The dashpots as given, ``C`` their tridiagonal matrix; ``damping_ratio`` and
+    ``damping_model`` are not used (the model must be ``"story"``). Every damping force acts
+    inside a story, so the split stays exact.
 ``"story"`` (default)
     A dashpot in every story, proportional to its stiffness: ``c_j = a1 k_j`` with
     ``a1 = 2 zeta / omega_1``, so mode 1 has the configured damping ratio and mode r has
     ``zeta omega_r / omega_1``. Because every damping force acts inside a story, the two
     substructures together are exactly the entire structure under perfect compatibility.
+    This holds for a non-uniform building too: ``C = a1 K`` is a sum of story dashpots.
 ``"rayleigh"``
     ``C = a0 M + a1 K`` with the configured ratio in modes 1 and 2. The mass term ties each
     floor to its base; in a substructure the base of the upper part is floor ``i`` and not
     the ground, so the split is no longer exactly the entire structure (docs/method.md). Offered
     because it is common in practice; the error it brings is part of what a run reports.
+
+Newmark's stability
+-------------------
+:func:`check_newmark_stability` refuses a building whose shortest period is too short for
+the structural step: with gamma = 1/2 the limit is ``omega_max dt <= 1 / sqrt(gamma/2 - beta)``
+(``2 sqrt(3)`` for beta = 1/6, independent of damping); beta = 1/4 has no limit.
 """
 
 from __future__ import annotations
@@ -36,6 +56,11 @@ import scipy.linalg
 from sstt_mj import paper_case as paper
 
 DAMPING_MODELS = ("story", "rayleigh")
+
+
+class NewmarkStabilityError(ValueError):
+    """A mode of the building is too fast for the structural step of conditionally stable
+    Newmark."""
 
 
 def _chain_stiffness(k: np.ndarray) -> np.ndarray:
@@ -84,23 +109,47 @@ class LinearSubstructure:
         """Base-acceleration load vector ``-M 1`` per unit base acceleration [kg]."""
         return -self.M @ np.ones(self.ndof)
 
+    def frequencies_hz(self) -> np.ndarray:
+        """Undamped natural frequencies with the base fixed [Hz], ascending."""
+        lam = scipy.linalg.eigh(self.K, self.M, eigvals_only=True)
+        return np.sqrt(np.maximum(lam, 0.0)) / (2 * np.pi)
+
+
+def _as_list(name: str, values, n: int, positive: bool = True) -> tuple[float, ...]:
+    values = tuple(float(v) for v in values)
+    if len(values) != n:
+        raise ValueError(f"{name}: needs one value per {'floor' if 'mass' in name else 'story'}"
+                         f" ({n}), got {len(values)}")
+    for j, v in enumerate(values):
+        if not np.isfinite(v) or (v <= 0 if positive else v < 0):
+            raise ValueError(f"{name}[{j}]: must be finite and {'> 0' if positive else '>= 0'}"
+                             f", got {v!r}")
+    return values
+
 
 @dataclass(frozen=True)
 class ShearBuilding:
-    """A shear building with equal floor masses and equal story stiffnesses.
+    """A shear building: uniform (the paper's, the shorthand) or floor by floor.
 
     Parameters
     ----------
     floors : int
         Number of floors ``n`` (paper: 6).
     floor_mass : float
-        Mass of each floor [kg] (paper: 35).
+        Mass of each floor [kg] (paper: 35); replaced by ``floor_masses``.
     first_frequency_hz : float
         First natural frequency with a fixed base [Hz] (paper: 2.5); the uniform story
-        stiffness is chosen to give it.
+        stiffness is chosen to give it. Replaced by ``story_stiffnesses``.
     damping_ratio : float
-        Damping ratio [-] (paper: 0.05), in mode 1 ("story") or modes 1 and 2 ("rayleigh").
+        Damping ratio [-] (paper: 0.05), in mode 1 ("story") or modes 1 and 2 ("rayleigh");
+        not used with ``story_dampings``.
     damping_model : {"story", "rayleigh"}
+    floor_masses : tuple of float, optional
+        Mass of floor ``j`` [kg], ``n`` values bottom first.
+    story_stiffnesses : tuple of float, optional
+        Stiffness of story ``j`` [N/m] (between floors ``j-1`` and ``j``), ``n`` values.
+    story_dampings : tuple of float, optional
+        Dashpot of story ``j`` [N s/m], ``n`` values (>= 0); needs ``damping_model="story"``.
     """
 
     floors: int = paper.FLOORS
@@ -108,6 +157,9 @@ class ShearBuilding:
     first_frequency_hz: float = paper.FIRST_FREQUENCY_HZ
     damping_ratio: float = paper.DAMPING_RATIO
     damping_model: str = "story"
+    floor_masses: tuple[float, ...] = ()
+    story_stiffnesses: tuple[float, ...] = ()
+    story_dampings: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         if int(self.floors) != self.floors or self.floors < 2:
@@ -121,22 +173,81 @@ class ShearBuilding:
         if self.damping_model not in DAMPING_MODELS:
             raise ValueError(f"damping_model must be one of {DAMPING_MODELS}, "
                              f"got {self.damping_model!r}")
+        n = int(self.floors)
+        for name, positive in (("floor_masses", True), ("story_stiffnesses", True),
+                               ("story_dampings", False)):
+            values = getattr(self, name)
+            if len(values):
+                object.__setattr__(self, name, _as_list(name, values, n, positive))
+        if self.story_dampings and self.damping_model != "story":
+            raise ValueError("story_dampings are story dashpots: they need "
+                             f"damping_model='story', got {self.damping_model!r}")
+
+    @classmethod
+    def from_lists(cls, floor_masses, story_stiffnesses, story_dampings=(),
+                   damping_ratio: float = paper.DAMPING_RATIO,
+                   damping_model: str = "story") -> "ShearBuilding":
+        """A building floor by floor: masses [kg], story stiffnesses [N/m] and, optionally,
+        story dashpots [N s/m] (else ``damping_ratio`` in the ``damping_model``)."""
+        return cls(floors=len(floor_masses), damping_ratio=damping_ratio,
+                   damping_model=damping_model, floor_masses=tuple(floor_masses),
+                   story_stiffnesses=tuple(story_stiffnesses),
+                   story_dampings=tuple(story_dampings))
 
     # ---- properties of the whole building -------------------------------------------
     @property
     def masses(self) -> np.ndarray:
+        """Floor masses [kg], bottom first."""
+        if self.floor_masses:
+            return np.array(self.floor_masses)
         return np.full(self.floors, float(self.floor_mass))
 
     @property
-    def story_stiffness(self) -> float:
-        """Uniform story stiffness [N/m] that gives ``first_frequency_hz``."""
+    def uniform(self) -> bool:
+        """Equal floor masses and equal story stiffnesses and dashpots."""
+        return all(len(set(np.asarray(x).tolist())) == 1
+                   for x in (self.masses, self.stiffnesses, self.dashpots))
+
+    @property
+    def stiffnesses(self) -> np.ndarray:
+        """Story stiffnesses [N/m], story 1 (to the base) first."""
+        if self.story_stiffnesses:
+            return np.array(self.story_stiffnesses)
         unit = scipy.linalg.eigh(_chain_stiffness(np.ones(self.floors)),
                                  np.diag(self.masses), eigvals_only=True)
-        return (2 * np.pi * self.first_frequency_hz) ** 2 / unit[0]
+        return np.full(self.floors, (2 * np.pi * self.first_frequency_hz) ** 2 / unit[0])
+
+    @property
+    def dashpots(self) -> np.ndarray:
+        """Story dashpots [N s/m]: as given, or the stiffness-proportional part ``a1 k_j``."""
+        if self.story_dampings:
+            return np.array(self.story_dampings)
+        return self.stiffness_proportional_coefficient * self.stiffnesses
+
+    @property
+    def story_stiffness(self) -> float:
+        """The story stiffness [N/m] of a building with equal stories (the shorthand's:
+        the one that gives ``first_frequency_hz``)."""
+        return self._uniform_value("story_stiffness", self.stiffnesses)
+
+    @property
+    def story_damping(self) -> float:
+        """Dashpot of each story [N s/m] of a building with equal stories."""
+        return self._uniform_value("story_damping", self.dashpots)
+
+    @staticmethod
+    def _uniform_value(name: str, values: np.ndarray) -> float:
+        if np.any(values != values[0]):
+            raise ValueError(f"{name}: the stories differ; use the per-story arrays "
+                             "(stiffnesses, dashpots)")
+        return float(values[0])
 
     @property
     def stiffness_proportional_coefficient(self) -> float:
-        """``a1`` [s] of the damping model (``c = a1 k`` for story dashpots)."""
+        """``a1`` [s] of the damping model (``c = a1 k`` for story dashpots; 0 when the
+        dashpots are given)."""
+        if self.story_dampings:
+            return 0.0
         w = self.natural_frequencies_hz * 2 * np.pi
         if self.damping_model == "story":
             return 2 * self.damping_ratio / w[0]
@@ -150,30 +261,30 @@ class ShearBuilding:
         w = self.natural_frequencies_hz * 2 * np.pi
         return 2 * self.damping_ratio * w[0] * w[1] / (w[0] + w[1])
 
-    @property
-    def story_damping(self) -> float:
-        """Dashpot of each story [N s/m] (the stiffness-proportional part)."""
-        return self.stiffness_proportional_coefficient * self.story_stiffness
-
     def matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``M, C, K`` of the entire structure in base-relative coordinates."""
         return self._matrices(np.arange(1, self.floors + 1))
 
     def _matrices(self, floors: np.ndarray):
+        """``M, C, K`` of floors ``floors`` (consecutive) on a base below the first."""
         m = self.masses[floors - 1]
-        K = _chain_stiffness(np.full(len(floors), self.story_stiffness))
+        K = _chain_stiffness(self.stiffnesses[floors - 1])
         M = np.diag(m)
+        if self.story_dampings:
+            return M, _chain_stiffness(self.dashpots[floors - 1]), K
         C = self.stiffness_proportional_coefficient * K + self.mass_proportional_coefficient * M
         return M, C, K
 
     @property
     def natural_frequencies_hz(self) -> np.ndarray:
-        """Undamped natural frequencies with a fixed base [Hz], ascending."""
-        M = np.diag(self.masses)
-        K = _chain_stiffness(np.full(self.floors, 1.0))
-        lam = scipy.linalg.eigh(K, M, eigvals_only=True)
-        scale = (2 * np.pi * self.first_frequency_hz) ** 2 / lam[0]
-        return np.sqrt(lam * scale) / (2 * np.pi)
+        """Undamped natural frequencies with a fixed base [Hz], ascending.
+
+        The eigenproblem is solved on the stiffnesses over story 1's, ``K / k_1`` (for the
+        uniform building: the unit chain, as the shorthand's stiffness is found)."""
+        k = self.stiffnesses
+        lam = scipy.linalg.eigh(_chain_stiffness(k / k[0]), np.diag(self.masses),
+                                eigvals_only=True)
+        return np.sqrt(lam * k[0]) / (2 * np.pi)
 
     def modes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Modal frequencies [Hz], damping ratios [-] and mass-normalised mode shapes.
@@ -182,39 +293,100 @@ class ShearBuilding:
         -------
         freqs : ndarray, shape (n,)
         zetas : ndarray, shape (n,)
-            ``(a0 / omega + a1 omega) / 2`` for each mode.
+            ``phi_r^T C phi_r / (2 omega_r)`` for each mode (``(a0 / omega + a1 omega) / 2``
+            for the proportional models; the diagonal of the modal damping otherwise).
         phi : ndarray, shape (n, n)
             Columns are modes with ``phi.T M phi = I``.
         """
-        M, _, K = self.matrices()
+        M, C, K = self.matrices()
         lam, phi = scipy.linalg.eigh(K, M)
         w = np.sqrt(lam)
-        zetas = 0.5 * (self.mass_proportional_coefficient / w
-                       + self.stiffness_proportional_coefficient * w)
+        if self.story_dampings:
+            zetas = np.einsum("ir,ij,jr->r", phi, C, phi) / (2 * w)
+        else:
+            zetas = 0.5 * (self.mass_proportional_coefficient / w
+                           + self.stiffness_proportional_coefficient * w)
         return w / (2 * np.pi), zetas, phi
+
+    def describe(self) -> str:
+        """A phrase for the report: "6-floor shear building (35 kg floors, ...)"."""
+        m, k, f = self.masses, self.stiffnesses, self.natural_frequencies_hz
+        if self.story_dampings:
+            damp = ("story dashpots " + ", ".join(f"{c:.4g}" for c in self.dashpots)
+                    + " N s/m")
+        else:
+            damp = f"{self.damping_ratio * 100:g} % {self.damping_model} damping"
+        if self.uniform or (np.all(m == m[0]) and np.all(k == k[0])):
+            return (f"{self.floors}-floor shear building ({m[0]:g} kg floors, stories "
+                    f"{k[0]:.4g} N/m, first mode {f[0]:.4g} Hz, {damp})")
+        return (f"{self.floors}-floor shear building (floor masses "
+                + ", ".join(f"{x:g}" for x in m) + " kg; story stiffnesses "
+                + ", ".join(f"{x:.4g}" for x in k) + f" N/m; first mode {f[0]:.4g} Hz; "
+                + f"{damp})")
 
     # ---- the split ---------------------------------------------------------------------
     def entire(self) -> LinearSubstructure:
         M, C, K = self.matrices()
         return LinearSubstructure("entire", tuple(range(1, self.floors + 1)), M, C, K,
-                                  self.story_stiffness, self.story_damping)
+                                  float(self.stiffnesses[0]), float(self.dashpots[0]))
 
     def split(self, at_floor: int) -> tuple[LinearSubstructure, LinearSubstructure]:
         """Experimental floors ``1..i`` and computational floors ``i+1..n``.
 
         The experimental part is relative to the table; the computational part is relative
         to floor ``i`` (its base), so its ground acceleration is floor ``i``'s absolute
-        acceleration (compatibility condition 2).
+        acceleration (compatibility condition 2). Each part's base story is its own: story
+        1 for the experimental part, story ``i+1`` (the cut one) for the computational.
         """
         i = int(at_floor)
         if i != at_floor or not 1 <= i < self.floors:
             raise ValueError(f"split floor must be an integer in 1..{self.floors - 1}, "
                              f"got {at_floor!r}")
+        k, c = self.stiffnesses, self.dashpots
         exp_floors = np.arange(1, i + 1)
         comp_floors = np.arange(i + 1, self.floors + 1)
         parts = []
         for name, fl in (("experimental", exp_floors), ("computational", comp_floors)):
             M, C, K = self._matrices(fl)
+            base = fl[0] - 1
             parts.append(LinearSubstructure(name, tuple(int(f) for f in fl), M, C, K,
-                                            self.story_stiffness, self.story_damping))
+                                            float(k[base]), float(c[base])))
         return parts[0], parts[1]
+
+
+def check_newmark_stability(building: ShearBuilding, split_floor: int, dt: float,
+                            gamma: float = 0.5, beta: float = 1 / 6) -> None:
+    """Refuse a building with a mode Newmark cannot integrate stably at ``dt``.
+
+    Checks the entire structure and both substructures (each on its fixed base) against
+    the undamped limit ``omega dt <= 1 / sqrt(gamma/2 - beta)`` (``2 sqrt(3)``, i.e.
+    ``dt <= 0.551 T``, for the paper's gamma = 1/2, beta = 1/6). With gamma = 1/2 damping
+    does not move the limit; with gamma > 1/2 it raises it, so the undamped limit is safe.
+    Raises :class:`NewmarkStabilityError` naming every part that fails, its highest mode
+    (number and frequency), the limit and the two ways out (a shorter ``dt``, or
+    ``beta = 0.25``, average acceleration, unconditionally stable).
+    """
+    from sstt_mj.structure.newmark import stability_limit
+
+    limit = stability_limit(gamma, beta)
+    if not np.isfinite(limit):
+        return
+    exp_sub, comp_sub = building.split(split_floor)
+    bad, w_max = [], 0.0
+    for sub in (building.entire(), exp_sub, comp_sub):
+        f = sub.frequencies_hz()
+        w = 2 * np.pi * f
+        if w[-1] * dt > limit:
+            w_max = max(w_max, w[-1])
+            first = int(np.argmax(w * dt > limit)) + 1
+            part = "structure" if sub.name == "entire" else "substructure"
+            also = f"; modes {first}-{len(f)} exceed the limit" if first < len(f) else ""
+            bad.append(f"the {sub.name} {part}'s mode {len(f)} ({f[-1]:.4g} Hz, period "
+                       f"{1e3 / f[-1]:.4g} ms) has omega dt = {w[-1] * dt:.4g}{also}")
+    if bad:
+        raise NewmarkStabilityError(
+            f"Newmark with gamma {gamma:g}, beta {beta:.4g} is stable only for omega dt <= "
+            f"{limit:.4g} (dt <= {limit / (2 * np.pi):.3f} of the shortest period); at "
+            f"dt = {dt * 1e3:g} ms " + "; ".join(bad) + ". Shorten integration.dt_s to "
+            f"<= {limit / w_max * 1e3:.4g} ms or set integration.beta = 0.25 (average "
+            "acceleration, unconditionally stable).")

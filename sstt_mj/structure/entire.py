@@ -32,5 +32,5 @@ def entire_response(building: ShearBuilding, ground_accel: np.ndarray, dt: float
     u, v, a = states[:, :n], states[:, n:2 * n], states[:, 2 * n:]
     drift = np.diff(u, axis=1, prepend=0.0)
     drift_rate = np.diff(v, axis=1, prepend=0.0)
-    shear = building.story_stiffness * drift + building.story_damping * drift_rate
+    shear = building.stiffnesses * drift + building.dashpots * drift_rate  # R_j per story
     return EntireResponse(np.arange(len(ag)) * dt, u, v, a + ag[:, None], shear)
