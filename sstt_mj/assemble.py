@@ -133,14 +133,39 @@ def controller_model(cfg: RunConfig):
     return controller_tf(itf.controller_reading, den=itf.controller_den or None)
 
 
+def hydraulic_parameters(cfg: RunConfig):
+    """The hydraulic actuator's parameters: ``actuator.parameters_file``, or the set fitted
+    to Eqn 3.1 (:data:`~sstt_mj.experimental.hydraulic.FITTED`); the configured
+    ``interface.added_delay_s`` is added to the spool's own delay."""
+    from sstt_mj.experimental.hydraulic import FITTED, HydraulicParameters
+
+    path = cfg.actuator.parameters_file
+    try:
+        params = HydraulicParameters.load(Path(path).expanduser()) if path else FITTED
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"actuator.parameters_file: {path}: {exc}") from None
+    if cfg.interface.added_delay_s:
+        params = dataclasses.replace(
+            params, spool_delay_s=params.spool_delay_s + cfg.interface.added_delay_s)
+    return params
+
+
 def build_actuator(cfg: RunConfig):
-    """The actuator part: a perfect force source for the ideal interface, else the
-    identified plant at the physics rate, clamped at the force capacity; the configured
+    """The actuator part: a perfect force source for the ideal interface; else, by
+    ``actuator.model``, the identified plant at the physics rate, clamped at the force
+    capacity, or the physical hydraulic actuator (docs/hydraulics.md); the configured
     command delay in front of either."""
     itf, rate = cfg.interface, physics_rate_hz(cfg)
     delay = int(round(itf.added_delay_s * rate))
     if itf.model == "ideal":
+        if cfg.actuator.model == "hydraulic":
+            raise ConfigError("actuator.model: 'hydraulic' needs interface.model = 'cms' "
+                              "(the ideal interface has no actuator)")
         return IdealActuator(delay_samples=delay)
+    if cfg.actuator.model == "hydraulic":
+        from sstt_mj.experimental.hydraulic import HydraulicActuator
+
+        return HydraulicActuator(hydraulic_parameters(cfg), rate, cfg.actuator.substeps)
     return IdentifiedActuator(rate, cfg.cms.force_capacity_n, plant=plant_model(cfg),
                               delay_samples=delay)
 

@@ -286,6 +286,47 @@ class RigConfig:
 
 RIG_KINDS = ("twin", "mujoco")
 
+ACTUATOR_MODELS = ("transfer-function", "hydraulic")
+
+
+@dataclass(frozen=True)
+class ActuatorConfig:
+    """The actuator model (docs/hydraulics.md). Today's ``interface.*`` actuator keys and
+    ``rig.piston_friction_n`` stay where they are."""
+
+    model: str = "transfer-function"
+    """"transfer-function": the identified Eqn 3.1 as a force source (the paper case);
+    "hydraulic": the physical servo-hydraulic actuator (servo-valve, oil column, seals),
+    which needs ``rig.kind = "mujoco"``."""
+    parameters_file: str = ""
+    """JSON of hydraulic parameters (HydraulicParameters field names; missing fields and
+    an empty path take the set fitted to Eqn 3.1)."""
+    substeps: int = 2
+    """Internal steps of the hydraulic model per physics sample."""
+
+    def validate(self) -> None:
+        w = "actuator"
+        _check(self.model in ACTUATOR_MODELS, f"{w}.model",
+               f"must be one of {ACTUATOR_MODELS}, got {self.model!r}")
+        _check(1 <= self.substeps <= 20, f"{w}.substeps", "must be in 1..20")
+        _check(not (self.parameters_file and self.model != "hydraulic"),
+               f"{w}.parameters_file", "only with model = 'hydraulic'")
+        if self.parameters_file:
+            _check(Path(self.parameters_file).expanduser().is_file(),
+                   f"{w}.parameters_file", f"{self.parameters_file}: file not found")
+
+
+def _check_actuator_against_rig(actuator: ActuatorConfig, rig: RigConfig) -> None:
+    if actuator.model != "hydraulic":
+        return
+    _check(rig.kind == "mujoco", "actuator.model",
+           "'hydraulic' needs rig.kind = 'mujoco' (the numerical twin exchanges forces "
+           f"once per structural step, too slowly for an oil column; rig.kind is "
+           f"{rig.kind!r})")
+    _check(not rig.piston_friction_n > 0, "actuator.model",
+           "'hydraulic' models the seal friction itself: set rig.piston_friction_n = 0 "
+           "(two friction models)")
+
 
 @dataclass(frozen=True)
 class RunConfig:
@@ -296,10 +337,12 @@ class RunConfig:
     compensator: CompensatorConfig = field(default_factory=CompensatorConfig)
     cms: CmsConfig = field(default_factory=CmsConfig)
     rig: RigConfig = field(default_factory=RigConfig)
+    actuator: ActuatorConfig = field(default_factory=ActuatorConfig)
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             getattr(self, f.name).validate()
+        _check_actuator_against_rig(self.actuator, self.rig)
 
     # ---- conversions ----------------------------------------------------------------
     def to_dict(self) -> dict[str, dict[str, Any]]:
@@ -349,7 +392,7 @@ class RunConfig:
 _SECTIONS = {"structure": StructureConfig, "motion": MotionConfig,
              "integration": IntegrationConfig, "interface": InterfaceConfig,
              "compensator": CompensatorConfig,
-             "cms": CmsConfig, "rig": RigConfig}
+             "cms": CmsConfig, "rig": RigConfig, "actuator": ActuatorConfig}
 
 
 def _build(sec_cls, values: dict, where: str):

@@ -1,0 +1,508 @@
+"""A physical servo-hydraulic actuator behind the actuator interface (docs/hydraulics.md).
+
+The controlled mass sits on the piston rod of a double-acting, equal-area cylinder bolted to
+the separation floor. A four-way servo-valve meters oil from the supply into one chamber and
+from the other chamber to the return; the chamber pressures push the piston; the piston's
+motion relative to the cylinder changes the chamber volumes and so the pressures. Unlike the
+transfer function of Eqn 3.1, the force therefore depends on how the mass moves relative to
+the floor (the "natural velocity feedback" of the oil column).
+
+Model (symbols of :class:`HydraulicParameters`; ``s`` stroke, ``v`` stroke rate, both
+relative to the cylinder, ``+x`` into chamber 2, i.e. chamber 1 grows with ``s``):
+
+* spool, normalised opening ``x`` (``|x| <= spool_limit``)::
+
+      x'' + 2 zeta_v w_v x' + w_v^2 x = w_v^2 k_v u(t - tau)
+
+  and the effective opening ``x_e = x - sign(x) d`` outside the overlap ``d`` (0 inside);
+* orifice flows of a critically centred four-way valve, ``K_q`` the flow of the fully open
+  valve at no load, ``dP0 = (P_s - P_r) / 2`` the no-load drop per land,
+  ``r(dp) = sign(dp) sqrt(|dp| / dP0)`` (laminar, linear, below ``laminar_pressure_pa``)::
+
+      x_e >= 0:  Q_1 = K_q x_e r(P_s - P_1),   Q_2 = -K_q x_e r(P_2 - P_r)
+      x_e <  0:  Q_1 = K_q x_e r(P_1 - P_r),   Q_2 = -K_q x_e r(P_s - P_2)
+
+* chambers, ``V_1 = V_d + A (L + s)``, ``V_2 = V_d + A (L - s)``, cross-port leakage
+  ``C_l``::
+
+      P_1' = beta / V_1 (Q_1 - A v - C_l (P_1 - P_2))
+      P_2' = beta / V_2 (Q_2 + A v + C_l (P_1 - P_2))
+
+  pressures kept in ``[0, P_s]`` (cavitation below, relief above; counted);
+* the force on the mass ``F = A (P_1 - P_2) - F_c tanh(v / v_c) - b v`` (seal and guide
+  friction between the mass and the cylinder, lumped); the interface force on the floor
+  ``f_m = -F``.
+
+Integration (docs/hydraulics.md, "Integration"): the spool is advanced by its exact
+discretisation (a linear second-order system under a held command), then saturated; each
+chamber pressure by a linearly implicit Euler step that treats the pressure's own outflow
+terms (the orifice's slope and the leakage) implicitly, so the pressure's fast first-order
+modes are unconditionally stable. The oil column itself (pressure <-> mass) is closed
+through the rig: the pressure update uses the stroke rate of the start of the sample, the
+rig's semi-implicit Euler the force of its end, which is symplectic Euler on the oil
+column: stable for ``w_h h < 2``, ``h`` the physics sample. :func:`stability_margin` gives
+``2 / (w_h h)`` and the tests check it at the stiffest oil column of the fit's bounds.
+
+The per-sample path is plain Python floats (no numpy), so that a 4 kHz rig stays fast.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from sstt_mj.paper_case import CMS_MASS_KG, FORCE_CAPACITY_N, STROKE_LIMIT_M
+
+PSI = 6894.757
+"""One pound per square inch [Pa]."""
+GPM = 6.309020e-5
+"""One US gallon per minute [m^3/s]."""
+
+SUPPLY_PRESSURE_PA = 3000.0 * PSI
+RETURN_PRESSURE_PA = 50.0 * PSI
+
+
+@dataclass(frozen=True)
+class HydraulicParameters:
+    """Every physical parameter of the servo-hydraulic actuator, SI units.
+
+    "fitted" fields are set by :func:`sstt_mj.experimental.hydraulic_fit.fit` to Eqn 3.1
+    (their stored values: :data:`FITTED`); the others are assumptions with their source.
+
+    Attributes
+    ----------
+    piston_area_m2 : float
+        Effective piston area ``A`` of each side [m^2] (equal-area, double-rod cylinder).
+        Source: the 911D's dynamic force capacity 24.5 kN (paper, Section 3.3) over the
+        supply-return pressure difference, ``A = 24.5 kN / (P_s - P_r)``.
+    supply_pressure_pa : float
+        Supply pressure ``P_s`` [Pa]. Assumed: a typical laboratory supply, 3000 psi.
+    return_pressure_pa : float
+        Return pressure ``P_r`` [Pa]. Assumed: 50 psi (a public MTS actuator model).
+    bulk_modulus_pa : float
+        Effective bulk modulus ``beta`` of the oil with hoses and entrained air [Pa].
+        Assumed: 1e5 psi (0.69 GPa), the public MTS model's value; clean mineral oil is
+        1.0-1.7 GPa, with air 0.3-0.8 GPa. Only ``beta / V`` is identifiable from a force
+        response, so the fit moves the dead volume instead.
+    dead_volume_m3 : float
+        ``V_d``, the oil volume of each chamber beyond the swept one (manifold, hoses,
+        valve ports) [m^3]. Fitted: it sets the oil-column stiffness.
+    half_stroke_m : float
+        ``L``, the piston's travel either side of mid-stroke [m]; each chamber sweeps
+        ``A L`` at mid-stroke. Source: the 911D's +-78 mm (paper, Section 3.3).
+    valve_frequency_hz : float
+        Natural frequency ``w_v / 2 pi`` of the spool's second-order dynamics [Hz]. Fitted.
+    valve_damping_ratio : float
+        Damping ratio ``zeta_v`` of the spool [-]. Fitted.
+    valve_gain_per_command : float
+        ``k_v``, the steady spool opening per unit command [1/command unit], 1 = fully
+        open. Fitted. The command's unit is whatever Eqn 3.1 was identified in (the paper
+        names none; sstt_mj calls it V), so ``1 / k_v`` is the command that opens the
+        valve fully.
+    rated_flow_m3_s : float
+        The valve's rated flow [m^3/s] at ``rated_pressure_drop_pa``. An assumption, not a
+        fit: a linear fit identifies only the product ``k_v K_q``. Assumed: 10 gpm, a
+        common size of the two-stage valves on actuators of this force class (no source
+        for the paper's rig). It sets the no-load flow ``K_q`` and so the largest piston
+        velocity ``K_q / A`` and the command at which the spool saturates.
+    rated_pressure_drop_pa : float
+        The total valve drop of the rating [Pa]: 1000 psi (the usual rating convention).
+    spool_limit : float
+        Saturation of the normalised spool opening ``|x| <= spool_limit`` [-]; 1 is the
+        fully open valve.
+    spool_delay_s : float
+        Pure delay ``tau`` of the command in front of the spool [s], rounded to whole
+        physics samples; 0 for none (the public MTS model uses 5 ms). Optional.
+    spool_overlap : float
+        Overlap ``d`` (dead band) of the spool lands, a fraction of full opening [-];
+        0 for a critically centred valve (the MTS model: 0.001). Optional.
+    leakage_m3_s_pa : float
+        ``C_l``, cross-port flow per pressure difference [m^3/(s Pa)]: piston-seal leakage
+        lumped with the valve's flow-pressure coefficient at null (and any bypass orifice).
+        Fitted: it damps the oil column.
+    coulomb_friction_n : float
+        ``F_c``, Coulomb friction of the seals and guides [N]; 0 in the fitted set (a
+        linear fit cannot see it). A plant perturbation.
+    coulomb_velocity_m_s : float
+        ``v_c``, the velocity over which the Coulomb friction is smoothed, ``tanh(v/v_c)``
+        [m/s]. Keep ``(F_c / v_c) h / m`` below 2 (explicit in the rig).
+    viscous_friction_n_s_m : float
+        ``b``, viscous friction of the seals and guides between the mass and the
+        cylinder [N s/m]. Fitted: it is Eqn 3.1's zero near 1.6 Hz (``b / m``) and its
+        finite DC gain.
+    laminar_pressure_pa : float
+        Below this pressure drop an orifice flows linearly (laminar) instead of with the
+        square root [Pa]: it keeps the flow's slope finite at zero drop.
+    """
+
+    piston_area_m2: float = FORCE_CAPACITY_N / (SUPPLY_PRESSURE_PA - RETURN_PRESSURE_PA)
+    supply_pressure_pa: float = SUPPLY_PRESSURE_PA
+    return_pressure_pa: float = RETURN_PRESSURE_PA
+    bulk_modulus_pa: float = 1.0e5 * PSI
+    dead_volume_m3: float = 3.0e-4
+    half_stroke_m: float = STROKE_LIMIT_M
+    valve_frequency_hz: float = 36.0
+    valve_damping_ratio: float = 0.2
+    valve_gain_per_command: float = 0.01
+    rated_flow_m3_s: float = 10.0 * GPM
+    rated_pressure_drop_pa: float = 1000.0 * PSI
+    spool_limit: float = 1.0
+    spool_delay_s: float = 0.0
+    spool_overlap: float = 0.0
+    leakage_m3_s_pa: float = 5.0e-11
+    coulomb_friction_n: float = 0.0
+    coulomb_velocity_m_s: float = 0.01
+    viscous_friction_n_s_m: float = 530.0
+    laminar_pressure_pa: float = 1.0e5
+
+    def __post_init__(self) -> None:
+        positive = ("piston_area_m2", "bulk_modulus_pa", "dead_volume_m3", "half_stroke_m",
+                    "valve_frequency_hz", "valve_damping_ratio", "valve_gain_per_command",
+                    "rated_flow_m3_s", "rated_pressure_drop_pa", "spool_limit",
+                    "coulomb_velocity_m_s", "laminar_pressure_pa")
+        for name in positive:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        for name in ("spool_delay_s", "spool_overlap", "leakage_m3_s_pa",
+                     "coulomb_friction_n", "viscous_friction_n_s_m", "return_pressure_pa"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if not self.supply_pressure_pa > self.return_pressure_pa:
+            raise ValueError("supply_pressure_pa must exceed return_pressure_pa")
+        if not self.spool_overlap < self.spool_limit:
+            raise ValueError("spool_overlap must be below spool_limit")
+
+    # ---- derived quantities --------------------------------------------------------------
+    @property
+    def no_load_flow_m3_s(self) -> float:
+        """``K_q``: the flow of the fully open valve at no load [m^3/s] (each land drops
+        ``(P_s - P_r) / 2``; the rating's two lands drop ``rated_pressure_drop_pa``)."""
+        return self.rated_flow_m3_s * math.sqrt((self.supply_pressure_pa
+                                                 - self.return_pressure_pa)
+                                                / self.rated_pressure_drop_pa)
+
+    @property
+    def max_velocity_m_s(self) -> float:
+        """The largest piston velocity at no load, ``K_q x_max / A`` [m/s]."""
+        return self.no_load_flow_m3_s * self.spool_limit / self.piston_area_m2
+
+    @property
+    def max_force_n(self) -> float:
+        """The largest pressure force ``A (P_s - P_r)`` [N]."""
+        return self.piston_area_m2 * (self.supply_pressure_pa - self.return_pressure_pa)
+
+    @property
+    def mid_pressure_pa(self) -> float:
+        """Both chambers' pressure at rest with the valve centred [Pa]."""
+        return 0.5 * (self.supply_pressure_pa + self.return_pressure_pa)
+
+    def chamber_volumes(self, stroke: float) -> tuple[float, float]:
+        """``(V_1, V_2)`` [m^3] at ``stroke`` [m] (clipped to the cylinder)."""
+        s = min(max(stroke, -self.half_stroke_m), self.half_stroke_m)
+        A, L, Vd = self.piston_area_m2, self.half_stroke_m, self.dead_volume_m3
+        return Vd + A * (L + s), Vd + A * (L - s)
+
+    def hydraulic_stiffness(self, stroke: float = 0.0) -> float:
+        """Oil-column stiffness ``beta A^2 (1/V_1 + 1/V_2)`` [N/m] (``4 beta A^2 / V_t``
+        at mid-stroke, ``V_t = V_1 + V_2``)."""
+        V1, V2 = self.chamber_volumes(stroke)
+        return self.bulk_modulus_pa * self.piston_area_m2 ** 2 * (1.0 / V1 + 1.0 / V2)
+
+    def oil_column_hz(self, mass: float, stroke: float = 0.0) -> float:
+        """Undamped fixed-base oil-column frequency under ``mass`` [kg] [Hz]."""
+        return math.sqrt(self.hydraulic_stiffness(stroke) / mass) / (2.0 * math.pi)
+
+    # ---- files ---------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "HydraulicParameters":
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown hydraulic parameter(s) {unknown} "
+                             f"(known: {', '.join(sorted(known))})")
+        return cls(**{k: float(v) for k, v in data.items()})
+
+    def save(self, path) -> Path:
+        path = Path(path)
+        path.write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+        return path
+
+    @classmethod
+    def load(cls, path) -> "HydraulicParameters":
+        """Parameters from a JSON object of field names; missing fields take the fitted
+        default's values (:data:`FITTED`)."""
+        data = json.loads(Path(path).read_text())
+        if not isinstance(data, dict):
+            raise ValueError(f"{path}: a JSON object of parameters expected")
+        data = data.get("parameters", data)   # a fit report holds them under "parameters"
+        return dataclasses.replace(FITTED, **cls.from_dict(
+            {**FITTED.to_dict(), **data}).to_dict())
+
+
+# The fitted default, written by
+#     python -m sstt_mj.experimental.hydraulic_fit --from-defaults --write
+# (the fit, from HydraulicParameters()'s first guesses, to Eqn 3.1 over 2-50 Hz under 52.7 kg);
+# tests/test_hydraulic.py checks that it still meets the fit's goal.
+# <fitted>
+FITTED_VALUES = {
+    "valve_frequency_hz": 36.45576257161615,
+    "valve_damping_ratio": 0.23184377395706726,
+    "valve_gain_per_command": 0.01004194030254591,
+    "dead_volume_m3": 0.00025291402830909023,
+    "leakage_m3_s_pa": 8.675142982369463e-11,
+    "viscous_friction_n_s_m": 531.7359189263747,
+}
+# </fitted>
+FITTED = dataclasses.replace(HydraulicParameters(), **FITTED_VALUES)
+"""The parameter set fitted to Eqn 3.1 (the default of ``actuator.model = "hydraulic"``)."""
+
+
+# ---- the actuator ----------------------------------------------------------------------------
+class HydraulicActuator:
+    """The servo-hydraulic actuator, advanced once per physics sample (the actuator
+    interface of :mod:`sstt_mj.experimental.actuator`).
+
+    Parameters
+    ----------
+    params : HydraulicParameters
+    rate_hz : float
+        The physics rate [Hz] (4 kHz in the paper's rig).
+    substeps : int
+        Internal steps per physics sample of the spool and the pressures (the orifice law
+        is evaluated at each); 2 halves the sample.
+
+    Attributes (besides the interface's ``force``, ``clamped_samples``)
+    ----------
+    p1, p2 : float
+        Chamber pressures [Pa] at the end of the last sample.
+    spool : float
+        Normalised spool opening.
+    pressure_force : float
+        ``-A (P_1 - P_2)`` [N], the pressure force in the ``f_m`` sense (what a
+        differential-pressure cell reads; the fit's output, docs/hydraulics.md).
+    clamped_samples : int
+        Samples in which a chamber pressure was held at ``0`` or ``P_s``.
+    spool_saturated_samples : int
+        Samples in which the spool sat at its limit.
+    out_of_stroke_samples : int
+        Samples whose stroke lay outside ``+-L`` (volumes then taken at the end).
+    """
+
+    name = "hydraulic"
+
+    def __init__(self, params: HydraulicParameters = None, rate_hz: float = 4000.0,
+                 substeps: int = 2):
+        from scipy.linalg import expm
+
+        self.params = p = FITTED if params is None else params
+        if substeps < 1:
+            raise ValueError(f"substeps must be >= 1, got {substeps}")
+        self.rate_hz, self.substeps = float(rate_hz), int(substeps)
+        self.h = 1.0 / self.rate_hz
+        hs = self.h / self.substeps
+        wv, zv = 2.0 * math.pi * p.valve_frequency_hz, p.valve_damping_ratio
+        # exact discretisation of the spool under a held command (augmented expm)
+        M = np.zeros((3, 3))
+        M[0, 1] = 1.0
+        M[1, 0], M[1, 1], M[1, 2] = -wv * wv, -2.0 * zv * wv, wv * wv * p.valve_gain_per_command
+        E = expm(M * hs)
+        self._phi = tuple(float(e) for e in (E[0, 0], E[0, 1], E[1, 0], E[1, 1],
+                                             E[0, 2], E[1, 2]))
+        self._nd = int(round(p.spool_delay_s * self.rate_hz))
+        self._hs = hs
+        self._kq = p.no_load_flow_m3_s
+        self._dp0 = 0.5 * (p.supply_pressure_pa - p.return_pressure_pa)
+        self._lam = p.laminar_pressure_pa
+        self.reset()
+
+    def reset(self) -> None:
+        p = self.params
+        self.p1 = self.p2 = p.mid_pressure_pa
+        self.spool = self._spool_rate = 0.0
+        self.force = self.pressure_force = 0.0
+        self.clamped_samples = self.spool_saturated_samples = self.out_of_stroke_samples = 0
+        self._buf = [0.0] * max(self._nd, 1)
+        self._k = 0
+
+    def step(self, command: float, stroke: float, stroke_rate: float) -> float:
+        """One physics sample: ``command`` held, the piston's ``stroke`` [m] and
+        ``stroke_rate`` [m/s] of its start; returns ``f_m`` [N] of its end."""
+        p = self.params
+        if self._nd:
+            u = self._buf[self._k]
+            self._buf[self._k] = command
+            self._k = (self._k + 1) % self._nd
+        else:
+            u = command
+        u = float(u)
+        v = float(stroke_rate)
+        s = float(stroke)
+        A, L = p.piston_area_m2, p.half_stroke_m
+        if s > L:
+            s = L
+            self.out_of_stroke_samples += 1
+        elif s < -L:
+            s = -L
+            self.out_of_stroke_samples += 1
+        Vd, beta, hs = p.dead_volume_m3, p.bulk_modulus_pa, self._hs
+        c1 = beta * hs / (Vd + A * (L + s))
+        c2 = beta * hs / (Vd + A * (L - s))
+        f11, f12, f21, f22, g1, g2 = self._phi
+        lim, d, cl = p.spool_limit, p.spool_overlap, p.leakage_m3_s_pa
+        ps, pr = p.supply_pressure_pa, p.return_pressure_pa
+        kq, dp0, lam = self._kq, self._dp0, self._lam
+        rlam = 1.0 / math.sqrt(lam * dp0)      # laminar slope of r(dp)
+        av = A * v
+        x, xd, p1, p2 = self.spool, self._spool_rate, self.p1, self.p2
+        clamped = saturated = False
+        for _ in range(self.substeps):
+            x, xd = f11 * x + f12 * xd + g1 * u, f21 * x + f22 * xd + g2 * u
+            if x > lim:
+                x, xd, saturated = lim, 0.0, True
+            elif x < -lim:
+                x, xd, saturated = -lim, 0.0, True
+            if x > d:
+                xe = x - d
+            elif x < -d:
+                xe = x + d
+            else:
+                xe = 0.0
+            k = kq * xe
+            # orifice flows into the chambers and their slopes -dQ/dP (>= 0)
+            if xe >= 0.0:
+                dp1, dp2 = ps - p1, p2 - pr
+                sgn1, sgn2 = 1.0, -1.0
+            else:
+                dp1, dp2 = p1 - pr, ps - p2
+                sgn1, sgn2 = 1.0, -1.0
+            a1, a2 = abs(dp1), abs(dp2)
+            if a1 > lam:
+                r1 = math.sqrt(a1 / dp0)
+                s1 = 0.5 * r1 / a1
+            else:
+                r1 = a1 * rlam
+                s1 = rlam
+            if a2 > lam:
+                r2 = math.sqrt(a2 / dp0)
+                s2 = 0.5 * r2 / a2
+            else:
+                r2 = a2 * rlam
+                s2 = rlam
+            if dp1 < 0.0:
+                r1 = -r1
+            if dp2 < 0.0:
+                r2 = -r2
+            q1 = sgn1 * k * r1
+            q2 = sgn2 * k * r2
+            ak = abs(k)
+            g1s, g2s = ak * s1, ak * s2       # -dQ1/dP1, -dQ2/dP2
+            leak = cl * (p1 - p2)
+            n1 = p1 + c1 * (q1 - av - leak) / (1.0 + c1 * (g1s + cl))
+            n2 = p2 + c2 * (q2 + av + leak) / (1.0 + c2 * (g2s + cl))
+            if n1 < 0.0:
+                n1, clamped = 0.0, True
+            elif n1 > ps:
+                n1, clamped = ps, True
+            if n2 < 0.0:
+                n2, clamped = 0.0, True
+            elif n2 > ps:
+                n2, clamped = ps, True
+            p1, p2 = n1, n2
+        self.spool, self._spool_rate, self.p1, self.p2 = x, xd, p1, p2
+        if clamped:
+            self.clamped_samples += 1
+        if saturated:
+            self.spool_saturated_samples += 1
+        fp = A * (p1 - p2)
+        friction = p.viscous_friction_n_s_m * v
+        if p.coulomb_friction_n:
+            friction += p.coulomb_friction_n * math.tanh(v / p.coulomb_velocity_m_s)
+        self.pressure_force = -fp
+        self.force = friction - fp
+        return self.force
+
+
+def valve_flows(params: HydraulicParameters, spool: float, p1: float, p2: float
+                ) -> tuple[float, float]:
+    """The valve's flows ``(Q_1, Q_2)`` into the chambers [m^3/s] at spool opening
+    ``spool`` and chamber pressures ``p1, p2`` [Pa] (the orifice law of the module
+    docstring; for checks and plots, not the per-sample path)."""
+    p = params
+    d = p.spool_overlap
+    xe = spool - d if spool > d else (spool + d if spool < -d else 0.0)
+    dp0 = 0.5 * (p.supply_pressure_pa - p.return_pressure_pa)
+
+    def r(dp):
+        a = abs(dp)
+        val = math.sqrt(a / dp0) if a > p.laminar_pressure_pa else \
+            a / math.sqrt(p.laminar_pressure_pa * dp0)
+        return math.copysign(val, dp)
+
+    k = p.no_load_flow_m3_s * xe
+    if xe >= 0:
+        return k * r(p.supply_pressure_pa - p1), -k * r(p2 - p.return_pressure_pa)
+    return k * r(p1 - p.return_pressure_pa), -k * r(p.supply_pressure_pa - p2)
+
+
+# ---- the linearisation -----------------------------------------------------------------------
+def linearized(params: HydraulicParameters, mass: float = CMS_MASS_KG,
+               output: str = "pressure", delay_order: int = 3):
+    """The fixed-base (cylinder held still) linearisation at mid-stroke, at rest with the
+    valve centred: valve command [command unit] to force [N], a python-control
+    StateSpace.
+
+    States: spool opening and rate, ``P_1``, ``P_2`` [Pa], the mass's velocity [m/s].
+    ``output = "pressure"``: ``-A (P_1 - P_2)``, the pressure force in the ``f_m`` sense
+    (what Eqn 3.1 is fitted to, docs/hydraulics.md); ``"floor"``: ``f_m`` itself, the
+    pressure force less the friction, i.e. minus the mass's inertial force. The Coulomb
+    friction enters with its small-amplitude slope ``F_c / v_c``; a spool delay as a
+    Pade approximant of ``delay_order``. An overlap has no linearisation at null (zero
+    gain); it is ignored here.
+    """
+    import control as ct
+
+    p = params
+    wv, zv = 2.0 * math.pi * p.valve_frequency_hz, p.valve_damping_ratio
+    A, beta, cl = p.piston_area_m2, p.bulk_modulus_pa, p.leakage_m3_s_pa
+    V1, V2 = p.chamber_volumes(0.0)
+    kq = p.no_load_flow_m3_s
+    b = p.viscous_friction_n_s_m + p.coulomb_friction_n / p.coulomb_velocity_m_s
+    Amat = np.array([
+        [0.0, 1.0, 0.0, 0.0, 0.0],
+        [-wv * wv, -2.0 * zv * wv, 0.0, 0.0, 0.0],
+        [beta / V1 * kq, 0.0, -beta / V1 * cl, beta / V1 * cl, -beta / V1 * A],
+        [-beta / V2 * kq, 0.0, beta / V2 * cl, -beta / V2 * cl, beta / V2 * A],
+        [0.0, 0.0, A / mass, -A / mass, -b / mass]])
+    B = np.array([[0.0], [wv * wv * p.valve_gain_per_command], [0.0], [0.0], [0.0]])
+    if output == "pressure":
+        C = np.array([[0.0, 0.0, -A, A, 0.0]])
+    elif output == "floor":
+        C = np.array([[0.0, 0.0, -A, A, b]])
+    else:
+        raise ValueError(f"output must be 'pressure' or 'floor', got {output!r}")
+    sys = ct.ss(Amat, B, C, np.zeros((1, 1)))
+    if p.spool_delay_s > 0:
+        num, den = ct.pade(p.spool_delay_s, delay_order)
+        sys = ct.series(ct.tf2ss(ct.tf(num, den)), sys)
+    return sys
+
+
+def stability_margin(params: HydraulicParameters, mass: float, rate_hz: float,
+                     stroke: float | None = None) -> float:
+    """``2 / (w_h h)``: how far the oil column under ``mass`` is from the stability limit
+    of the rig's partitioned (symplectic Euler) coupling, at its stiffest point (at an
+    end of the stroke when ``stroke`` is None); > 1 is stable."""
+    if stroke is None:
+        stroke = params.half_stroke_m
+    w = math.sqrt(params.hydraulic_stiffness(stroke) / mass)
+    return 2.0 * rate_hz / w
