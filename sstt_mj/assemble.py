@@ -182,8 +182,13 @@ def build_controller(cfg: RunConfig):
                            name=f"paper Eqn 3.2 ({itf.controller_reading})")
 
 
-def build_compensator_of(cfg: RunConfig):
-    """The configured delay/lag compensator of the interface force, or None."""
+def build_compensator_of(cfg: RunConfig, building: ShearBuilding | None = None):
+    """The configured delay/lag compensator of the interface force, or None.
+
+    Its reference frequency is the building's first natural frequency: the configured
+    ``first_frequency_hz`` for the uniform shorthand (exactly the paper's 2.5 Hz), the first
+    mode of ``building`` for a building given floor by floor.
+    """
     c, itf = cfg.compensator, cfg.interface
     if c.kind == "none":
         return None
@@ -191,8 +196,11 @@ def build_compensator_of(cfg: RunConfig):
         raise ConfigError("compensator: there is no lag to compensate with "
                           "interface.delay_steps = 0")
     T = 1.0 if itf.model == "ideal" else closed_loop_tf(plant_model(cfg), controller_model(cfg))
-    return build_compensator(c.kind, cfg.integration.dt_s, T,
-                             cfg.structure.first_frequency_hz, c.order, c.delay_s,
+    s = cfg.structure
+    f1 = s.first_frequency_hz
+    if s.floor_masses_kg or s.story_stiffness_n_per_m:
+        f1 = float((building or building_from(cfg)).natural_frequencies_hz[0])
+    return build_compensator(c.kind, cfg.integration.dt_s, T, f1, c.order, c.delay_s,
                              c.rolloff_hz, c.forgetting)
 
 
@@ -204,7 +212,7 @@ def build_loop(cfg: RunConfig, building: ShearBuilding) -> CouplingLoop:
     comp = ComputationalSubstructure(comp_sub, it.dt_s, it.gamma, it.beta)
     return CouplingLoop(rig, build_controller(cfg), comp, it.substeps,
                         cfg.interface.delay_steps, it.divergence_limit_m,
-                        build_compensator_of(cfg))
+                        build_compensator_of(cfg, building))
 
 
 def run(cfg: RunConfig, progress=None, keep_unstable: bool = False) -> RunResult:
