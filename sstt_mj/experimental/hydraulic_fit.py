@@ -21,7 +21,6 @@ Command line (regenerates the stored default set of ``hydraulic.py``)::
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import math
@@ -180,18 +179,34 @@ def write_fitted(params: HydraulicParameters, path=None) -> Path:
     return path
 
 
+USAGE = ("usage: python -m sstt_mj.experimental.hydraulic_fit [--mass KG] [--from-defaults] "
+         "[--write] [--json PATH]")
+
+
+def _arguments(argv) -> dict:
+    """The few flags of :func:`main` (argparse lives only in ``sstt_mj/cli``)."""
+    args = {"mass": CMS_MASS_KG, "from_defaults": False, "write": False, "json": None}
+    argv = list(argv)
+    while argv:
+        a = argv.pop(0)
+        if a in ("--from-defaults", "--write"):
+            args[a[2:].replace("-", "_")] = True
+        elif a in ("--mass", "--json") and argv:
+            value = argv.pop(0)
+            args[a[2:]] = float(value) if a == "--mass" else value
+        else:
+            raise SystemExit(f"{USAGE}\n  --mass KG        controlled mass (default 52.7)\n"
+                             "  --from-defaults  start from HydraulicParameters(), not the "
+                             "stored set\n  --write          store the fitted set in "
+                             "hydraulic.py (FITTED_VALUES)\n  --json PATH      write the fit "
+                             f"report there\nunknown or incomplete argument: {a}")
+    return args
+
+
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m sstt_mj.experimental.hydraulic_fit",
-                                 description=__doc__.split("\n")[0])
-    ap.add_argument("--mass", type=float, default=CMS_MASS_KG, help="controlled mass [kg]")
-    ap.add_argument("--from-defaults", action="store_true",
-                    help="start from HydraulicParameters() instead of the stored set")
-    ap.add_argument("--write", action="store_true",
-                    help="store the fitted set in hydraulic.py (FITTED_VALUES)")
-    ap.add_argument("--json", help="write the fit report (with the parameters) here")
-    args = ap.parse_args(argv)
-    base = HydraulicParameters() if args.from_defaults else FITTED
-    res = fit(mass=args.mass, base=base)
+    args = _arguments(sys.argv[1:] if argv is None else argv)
+    base = HydraulicParameters() if args["from_defaults"] else FITTED
+    res = fit(mass=args["mass"], base=base)
     print(f"fit over {FIT_BAND_HZ[0]:g}-{FIT_BAND_HZ[1]:g} Hz: max {res.max_db_fit:.3f} dB, "
           f"{res.max_deg_fit:.2f} deg (goal {GOAL_DB} dB / {GOAL_DEG} deg: "
           f"{'met' if res.meets_goal else 'NOT met'})")
@@ -199,11 +214,11 @@ def main(argv=None) -> int:
           f"{res.max_deg_report:.2f} deg")
     for n in NAMES:
         print(f"  {n} = {getattr(res.params, n)!r}")
-    for line in meaning(res.params, args.mass):
+    for line in meaning(res.params, args["mass"]):
         print("  " + line)
-    if args.json:
-        Path(args.json).write_text(json.dumps(res.to_dict(), indent=2) + "\n")
-    if args.write:
+    if args["json"]:
+        Path(args["json"]).write_text(json.dumps(res.to_dict(), indent=2) + "\n")
+    if args["write"]:
         print(f"stored in {write_fitted(res.params)}")
     return 0
 
