@@ -169,6 +169,34 @@ def test_small_amplitude_response_on_the_fixed_base_rig_matches_the_linearisatio
     assert rig.warnings() == {}
 
 
+def test_floor_velocity_to_force_matches_the_linearisation():
+    """The natural velocity feedback: the valve at rest, the cylinder shaken at a
+    prescribed velocity (1 mm/s), the mass integrated here in absolute coordinates; the
+    interface force against the linearisation's floor-velocity column (python-control)."""
+    for f in (2.0, 5.0, 20.0, 50.0):
+        act = HydraulicActuator(FITTED, RATE)
+        n, w = 8000, 2 * np.pi * f
+        x = v = 0.0
+        force = np.empty(n)
+        for k in range(n):
+            t0 = k * H
+            xc, vc = -1e-3 / w * math.cos(w * t0), 1e-3 * math.sin(w * t0)
+            fm = act.step(0.0, x - xc, v - vc)
+            v += H * (-fm) / M
+            x += H * v
+            force[k] = fm
+        tail = slice(n // 2, n)
+        got = _sine_response(force[tail], (np.arange(n)[tail] + 1) * H, f) / 1e-3
+        # the floor's velocity of the start of a sample is held over it: half a sample
+        want = complex(linearized(FITTED, M, "floor", floor_input=True)[0, 1](1j * w)) \
+            * np.exp(-1j * np.pi * f * H)
+        ratio = got / want
+        # the rest is the pressures' first-order sub-steps: 0.03 dB and 0.007 deg at 50 Hz
+        # (measured); 0.1 dB and a tenth of a sample of phase allowed
+        assert abs(20 * np.log10(abs(ratio))) < 0.1, f
+        assert abs(np.degrees(np.angle(ratio))) < 36 * f * H, f
+
+
 # ---- energy ----------------------------------------------------------------------------------
 def _energy_terms(substeps):
     """Hydraulic power into the cylinder (the valve's flows times the chamber pressures)

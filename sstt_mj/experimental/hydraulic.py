@@ -245,8 +245,7 @@ class HydraulicParameters:
         if not isinstance(data, dict):
             raise ValueError(f"{path}: a JSON object of parameters expected")
         data = data.get("parameters", data)   # a fit report holds them under "parameters"
-        return dataclasses.replace(FITTED, **cls.from_dict(
-            {**FITTED.to_dict(), **data}).to_dict())
+        return cls.from_dict({**FITTED.to_dict(), **data})
 
 
 # The fitted default, written by
@@ -379,12 +378,10 @@ class HydraulicActuator:
                 xe = 0.0
             k = kq * xe
             # orifice flows into the chambers and their slopes -dQ/dP (>= 0)
-            if xe >= 0.0:
+            if xe >= 0.0:          # 1 from the supply, 2 to the return
                 dp1, dp2 = ps - p1, p2 - pr
-                sgn1, sgn2 = 1.0, -1.0
-            else:
+            else:                  # 1 to the return, 2 from the supply
                 dp1, dp2 = p1 - pr, ps - p2
-                sgn1, sgn2 = 1.0, -1.0
             a1, a2 = abs(dp1), abs(dp2)
             if a1 > lam:
                 r1 = math.sqrt(a1 / dp0)
@@ -402,8 +399,8 @@ class HydraulicActuator:
                 r1 = -r1
             if dp2 < 0.0:
                 r2 = -r2
-            q1 = sgn1 * k * r1
-            q2 = sgn2 * k * r2
+            q1 = k * r1
+            q2 = -k * r2
             ak = abs(k)
             g1s, g2s = ak * s1, ak * s2       # -dQ1/dP1, -dQ2/dP2
             leak = cl * (p1 - p2)
@@ -456,7 +453,7 @@ def valve_flows(params: HydraulicParameters, spool: float, p1: float, p2: float
 
 # ---- the linearisation -----------------------------------------------------------------------
 def linearized(params: HydraulicParameters, mass: float = CMS_MASS_KG,
-               output: str = "pressure", delay_order: int = 3):
+               output: str = "pressure", delay_order: int = 3, floor_input: bool = False):
     """The fixed-base (cylinder held still) linearisation at mid-stroke, at rest with the
     valve centred: valve command [command unit] to force [N], a python-control
     StateSpace.
@@ -468,6 +465,10 @@ def linearized(params: HydraulicParameters, mass: float = CMS_MASS_KG,
     friction enters with its small-amplitude slope ``F_c / v_c``; a spool delay as a
     Pade approximant of ``delay_order``. An overlap has no linearisation at null (zero
     gain); it is ignored here.
+
+    ``floor_input``: a second input, the cylinder's (floor i's) velocity [m/s]; the fifth
+    state is then the mass's absolute velocity and the stroke rate the difference. Its
+    column is the natural velocity feedback: floor motion to force with the valve still.
     """
     import control as ct
 
@@ -490,8 +491,14 @@ def linearized(params: HydraulicParameters, mass: float = CMS_MASS_KG,
         C = np.array([[0.0, 0.0, -A, A, b]])
     else:
         raise ValueError(f"output must be 'pressure' or 'floor', got {output!r}")
-    sys = ct.ss(Amat, B, C, np.zeros((1, 1)))
+    D = np.zeros((1, 1))
+    if floor_input:   # v_rel = v_mass - v_floor
+        B = np.hstack([B, [[0.0], [0.0], [beta / V1 * A], [-beta / V2 * A], [b / mass]]])
+        D = np.array([[0.0, -b if output == "floor" else 0.0]])
+    sys = ct.ss(Amat, B, C, D)
     if p.spool_delay_s > 0:
+        if floor_input:
+            raise ValueError("floor_input with a spool delay: not supported")
         num, den = ct.pade(p.spool_delay_s, delay_order)
         sys = ct.series(ct.tf2ss(ct.tf(num, den)), sys)
     return sys
