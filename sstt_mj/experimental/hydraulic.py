@@ -8,7 +8,8 @@ transfer function of Eqn 3.1, the force therefore depends on how the mass moves 
 the floor (the "natural velocity feedback" of the oil column).
 
 Model (symbols of :class:`HydraulicParameters`; ``s`` stroke, ``v`` stroke rate, both
-relative to the cylinder, ``+x`` into chamber 2, i.e. chamber 1 grows with ``s``):
+relative to the cylinder, positive along ``+x``: a positive stroke grows chamber 1 and
+shrinks chamber 2, and chamber 1's pressure pushes the mass along ``+x``):
 
 * spool, normalised opening ``x`` (``|x| <= spool_limit``)::
 
