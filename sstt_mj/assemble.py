@@ -254,6 +254,10 @@ def run(cfg: RunConfig, progress=None, keep_unstable: bool = False) -> RunResult
                              "saturated_samples": int(loop.controller.saturated_samples),
                              "force_clamped_samples":
                                  int(getattr(loop.rig.actuator, "clamped_samples", 0))}
+    actuator = loop.rig.actuator
+    summary["actuator"] = {"model": type(actuator).__name__, **{
+        name: int(value) for name, value in vars(actuator).items()
+        if name.endswith("_samples") and isinstance(value, int)}}
     if hasattr(loop.rig, "report"):
         summary["rig"] = loop.rig.report()
     summary.update(status)
