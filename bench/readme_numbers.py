@@ -234,7 +234,7 @@ def sweep_block():
     masses = sorted(df["cms.mass_kg"].unique())
     lines = ["| CMS mass [kg] | " + " | ".join(f"{m:g}" for m in masses) + " |",
              "|---|" + "---|" * len(masses)]
-    d0 = df[df["interface.added_delay_s"] == 0].set_index("cms.mass_kg")
+    d0 = df[df["actuator.added_delay_s"] == 0].set_index("cms.mass_kg")
     lines.append("| mass / upper-floor mass | " + " | ".join(
         f"{m / 140:.2f}" for m in masses) + " |")
     lines.append("| peak stroke, no added delay [mm] | " + " | ".join(
@@ -243,7 +243,7 @@ def sweep_block():
     bad = df[(df["status"] != "ok") | (df["force_clamped_samples"] > 0)]
     lines.append("| smallest added delay that fails (unstable or force-saturated) [ms] | "
                  + " | ".join(
-                     f"{bad[bad['cms.mass_kg'] == m]['interface.added_delay_s'].min() * 1e3:g}"
+                     f"{bad[bad['cms.mass_kg'] == m]['actuator.added_delay_s'].min() * 1e3:g}"
                      if (bad["cms.mass_kg"] == m).any() else "none" for m in masses) + " |")
     return ("\n".join(lines) + "\n\n(bold: inside +-78 mm; from `sstt sweep "
             "examples/sweep_mass_delay.toml`, embedded motion at 0.5 g, twin, paper CMS)\n\n"

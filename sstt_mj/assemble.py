@@ -95,11 +95,16 @@ def mujoco_rig_arguments(cfg: RunConfig) -> dict:
     :class:`~sstt_mj.experimental.mujoco_rig.MuJoCoRig`."""
     from sstt_mj.experimental.mujoco_rig import MuJoCoRigOptions
 
-    it = cfg.integration
+    it, act = cfg.integration, cfg.actuator
+    # the seal friction is MuJoCo's frictionloss for the transfer-function model only; the
+    # hydraulic model carries it as its own Coulomb friction (hydraulic_parameters)
+    friction = act.seal_friction_n if act.model != "hydraulic" else 0.0
     options = MuJoCoRigOptions(**{f.name: getattr(cfg.rig, f.name)
-                                  for f in dataclasses.fields(MuJoCoRigOptions)})
+                                  for f in dataclasses.fields(MuJoCoRigOptions)
+                                  if f.name != "piston_friction_n"},
+                               piston_friction_n=friction)
     return {"split_floor": cfg.structure.split_floor, "cms_mass": cfg.cms.mass_kg,
-            "stroke_limit": cfg.cms.stroke_limit_m, "force_capacity": cfg.cms.force_capacity_n,
+            "stroke_limit": cfg.cms.stroke_limit_m, "force_capacity": act.force_capacity_n,
             "timestep": it.dt_s / it.substeps, "options": options}
 
 
@@ -135,18 +140,29 @@ def controller_model(cfg: RunConfig):
 
 def hydraulic_parameters(cfg: RunConfig):
     """The hydraulic actuator's parameters: ``actuator.parameters_file``, or the set fitted
-    to Eqn 3.1 (:data:`~sstt_mj.experimental.hydraulic.FITTED`); the configured
-    ``interface.added_delay_s`` is added to the spool's own delay."""
+    to Eqn 3.1 (:data:`~sstt_mj.experimental.hydraulic.FITTED`), with the per-parameter
+    overrides of ``[actuator.hydraulic]`` over it; ``actuator.seal_friction_n`` (when > 0)
+    is the Coulomb friction, and ``actuator.added_delay_s`` adds to the spool's own
+    delay."""
     from sstt_mj.experimental.hydraulic import FITTED, HydraulicParameters
 
-    path = cfg.actuator.parameters_file
+    act = cfg.actuator
+    path = act.parameters_file
     try:
         params = HydraulicParameters.load(Path(path).expanduser()) if path else FITTED
     except (ValueError, TypeError) as exc:
         raise ConfigError(f"actuator.parameters_file: {path}: {exc}") from None
-    if cfg.interface.added_delay_s:
-        params = dataclasses.replace(
-            params, spool_delay_s=params.spool_delay_s + cfg.interface.added_delay_s)
+    changes = dict(act.hydraulic)
+    if act.seal_friction_n:
+        changes["coulomb_friction_n"] = act.seal_friction_n
+    if act.added_delay_s:
+        changes["spool_delay_s"] = changes.get("spool_delay_s", params.spool_delay_s) \
+            + act.added_delay_s
+    if changes:
+        try:
+            params = dataclasses.replace(params, **changes)
+        except ValueError as exc:   # e.g. a supply pressure below the return pressure
+            raise ConfigError(f"actuator.hydraulic: {exc}") from None
     return params
 
 
@@ -156,7 +172,7 @@ def build_actuator(cfg: RunConfig):
     capacity, or the physical hydraulic actuator (docs/hydraulics.md); the configured
     command delay in front of either."""
     itf, rate = cfg.interface, physics_rate_hz(cfg)
-    delay = int(round(itf.added_delay_s * rate))
+    delay = int(round(cfg.actuator.added_delay_s * rate))
     if itf.model == "ideal":
         if cfg.actuator.model == "hydraulic":
             raise ConfigError("actuator.model: 'hydraulic' needs interface.model = 'cms' "
@@ -166,7 +182,7 @@ def build_actuator(cfg: RunConfig):
         from sstt_mj.experimental.hydraulic import HydraulicActuator
 
         return HydraulicActuator(hydraulic_parameters(cfg), rate, cfg.actuator.substeps)
-    return IdentifiedActuator(rate, cfg.cms.force_capacity_n, plant=plant_model(cfg),
+    return IdentifiedActuator(rate, cfg.actuator.force_capacity_n, plant=plant_model(cfg),
                               delay_samples=delay)
 
 

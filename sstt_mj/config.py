@@ -167,10 +167,8 @@ class InterfaceConfig:
     """Controller denominator to use instead of the paper's (highest power first)."""
     discretization: str = "tustin"
     command_limit_v: float = 0.0
-    """Valve command clamp [V]; 0 for none."""
-    added_delay_s: float = 0.0
-    """Extra pure delay of the valve command [s] (a plant mismatch: DAQ, network or valve
-    latency), rounded to whole physics samples; 0 for none."""
+    """Valve command clamp [V]; 0 for none. (The command delay is
+    ``actuator.added_delay_s``; ``interface.added_delay_s`` is read as its alias.)"""
 
     def validate(self) -> None:
         w = "interface"
@@ -184,7 +182,6 @@ class InterfaceConfig:
         _check(self.discretization in ("tustin", "zoh"), f"{w}.discretization",
                "must be 'tustin' or 'zoh'")
         _check(self.command_limit_v >= 0, f"{w}.command_limit_v", "must be >= 0")
-        _check(0 <= self.added_delay_s <= 1.0, f"{w}.added_delay_s", "must be in [0, 1] s")
         _check(all(math.isfinite(c) for c in self.controller_den), f"{w}.controller_den",
                "coefficients must be finite")
 
@@ -216,12 +213,15 @@ class CompensatorConfig:
 
 @dataclass(frozen=True)
 class CmsConfig:
+    """The controlled mass and the stroke it may travel. (The force capacity is the
+    actuator's: ``actuator.force_capacity_n``; ``cms.force_capacity_n`` is read as its
+    alias.)"""
+
     mass_kg: float = paper.CMS_MASS_KG
     stroke_limit_m: float = paper.STROKE_LIMIT_M
-    force_capacity_n: float = paper.FORCE_CAPACITY_N
 
     def validate(self) -> None:
-        for name in ("mass_kg", "stroke_limit_m", "force_capacity_n"):
+        for name in ("mass_kg", "stroke_limit_m"):
             _check(getattr(self, name) > 0, f"cms.{name}", "must be > 0")
 
 
@@ -255,8 +255,6 @@ class RigConfig:
     """Where the MuJoCo rig's load cell sits: "piston" (in line with the rod, the paper's
     911D) or "mount" (between the actuator's flexible mount and floor i, so that the
     controller feeds back the mount's dynamics; needs mount_stiffness_n_per_m > 0)."""
-    piston_friction_n: float = _RIG.piston_friction_n
-    """Coulomb friction of the piston's seals [N]; 0 for none (a plant mismatch)."""
     noise_seed: int = _RIG.noise_seed
     accel_noise_rms_m_s2: float = _RIG.accel_noise_rms_m_s2
     force_noise_rms_n: float = _RIG.force_noise_rms_n
@@ -275,13 +273,12 @@ class RigConfig:
             _check(getattr(self, name) > 0, f"{w}.{name}", "must be > 0")
         for name in ("stop_damping_ratio", "accel_noise_rms_m_s2", "force_noise_rms_n",
                      "displacement_noise_rms_m", "mount_stiffness_n_per_m",
-                     "mount_damping_ratio", "piston_friction_n"):
+                     "mount_damping_ratio"):
             _check(getattr(self, name) >= 0, f"{w}.{name}", "must be >= 0")
         _check(not (self.kind == "twin" and self.table != "ideal"), f"{w}.table",
                "the numerical twin has an ideal table only; use kind = 'mujoco' for 'servo'")
-        _check(not (self.kind == "twin" and (self.mount_stiffness_n_per_m
-                                             or self.piston_friction_n)),
-               f"{w}.kind", "mount flexibility and piston friction need kind = 'mujoco'")
+        _check(not (self.kind == "twin" and self.mount_stiffness_n_per_m),
+               f"{w}.kind", "mount flexibility needs kind = 'mujoco'")
 
 
 RIG_KINDS = ("twin", "mujoco")
@@ -291,8 +288,13 @@ ACTUATOR_MODELS = ("transfer-function", "hydraulic")
 
 @dataclass(frozen=True)
 class ActuatorConfig:
-    """The actuator model (docs/hydraulics.md). Today's ``interface.*`` actuator keys and
-    ``rig.piston_friction_n`` stay where they are."""
+    """Everything about the actuator (docs/hydraulics.md): its model, its parameters, the
+    command delay, the seal friction and the force capacity.
+
+    Old spellings are read as aliases (:data:`ALIASES`): ``interface.added_delay_s``,
+    ``rig.piston_friction_n``, ``cms.force_capacity_n``; a file is written with the new
+    keys, and a file setting both an old and its new key is refused.
+    """
 
     model: str = "transfer-function"
     """"transfer-function": the identified Eqn 3.1 as a force source (the paper case);
@@ -303,29 +305,88 @@ class ActuatorConfig:
     an empty path take the set fitted to Eqn 3.1)."""
     substeps: int = 2
     """Internal steps of the hydraulic model per physics sample."""
+    added_delay_s: float = 0.0
+    """Extra pure delay of the valve command [s] (a plant mismatch: DAQ, network or valve
+    latency), rounded to whole physics samples; 0 for none. With the hydraulic model it adds
+    to the spool's own delay. Alias: ``interface.added_delay_s``."""
+    seal_friction_n: float = 0.0
+    """Coulomb friction of the piston's seals [N]; 0 for none (a plant mismatch). The one
+    friction key: the hydraulic model's ``coulomb_friction_n`` (replacing the parameter
+    set's value when > 0), the MuJoCo ``frictionloss`` of the piston joint with the
+    transfer-function model (MuJoCo rig only). Alias: ``rig.piston_friction_n``."""
+    force_capacity_n: float = paper.FORCE_CAPACITY_N
+    """The actuator's force capacity [N] (the 911D's 24.5 kN dynamic rating): the clamp of
+    the transfer-function actuator and the MuJoCo motor's force range. The hydraulic
+    model's pressure force is bounded by ``A (P_s - P_r)`` itself (24.5 kN for the fitted
+    set). Alias: ``cms.force_capacity_n``."""
+    hydraulic: tuple[tuple[str, float], ...] = ()
+    """Per-parameter overrides of the hydraulic model, ``[actuator.hydraulic]
+    bulk_modulus_pa = 0.5e9``: over the fitted default or ``parameters_file``, each inside
+    its physical bounds (:data:`~sstt_mj.experimental.hydraulic.PARAMETER_BOUNDS`).
+    ``coulomb_friction_n`` is ``seal_friction_n``."""
 
     def validate(self) -> None:
         w = "actuator"
         _check(self.model in ACTUATOR_MODELS, f"{w}.model",
                f"must be one of {ACTUATOR_MODELS}, got {self.model!r}")
         _check(1 <= self.substeps <= 20, f"{w}.substeps", "must be in 1..20")
+        _check(0 <= self.added_delay_s <= 1.0, f"{w}.added_delay_s", "must be in [0, 1] s")
+        _check(self.seal_friction_n >= 0, f"{w}.seal_friction_n", "must be >= 0")
+        _check(self.force_capacity_n > 0, f"{w}.force_capacity_n", "must be > 0")
         _check(not (self.parameters_file and self.model != "hydraulic"),
                f"{w}.parameters_file", "only with model = 'hydraulic'")
+        _check(not (self.hydraulic and self.model != "hydraulic"), f"{w}.hydraulic",
+               "overrides of the hydraulic parameters only with model = 'hydraulic'")
+        from sstt_mj.experimental.hydraulic import check_bounds
+
+        for key, value in self.hydraulic:
+            _check(key != "coulomb_friction_n", f"{w}.hydraulic.{key}",
+                   "the seal friction is actuator.seal_friction_n (one friction key)")
+            problem = check_bounds(key, value)
+            _check(problem is None, f"{w}.hydraulic.{key}", problem or "")
         if self.parameters_file:
             _check(Path(self.parameters_file).expanduser().is_file(),
                    f"{w}.parameters_file", f"{self.parameters_file}: file not found")
 
 
 def _check_actuator_against_rig(actuator: ActuatorConfig, rig: RigConfig) -> None:
+    _check(not (rig.kind == "twin" and actuator.seal_friction_n), "actuator.seal_friction_n",
+           "seal friction needs rig.kind = 'mujoco'")
     if actuator.model != "hydraulic":
         return
     _check(rig.kind == "mujoco", "actuator.model",
            "'hydraulic' needs rig.kind = 'mujoco' (the numerical twin exchanges forces "
            f"once per structural step, too slowly for an oil column; rig.kind is "
            f"{rig.kind!r})")
-    _check(not rig.piston_friction_n > 0, "actuator.model",
-           "'hydraulic' models the seal friction itself: set rig.piston_friction_n = 0 "
-           "(two friction models)")
+
+
+ALIASES = {("interface", "added_delay_s"): ("actuator", "added_delay_s"),
+           ("rig", "piston_friction_n"): ("actuator", "seal_friction_n"),
+           ("cms", "force_capacity_n"): ("actuator", "force_capacity_n")}
+"""Old spellings of moved keys: ``(section, key)`` -> ``(section, key)`` of today."""
+
+
+def canonical_key(section: str, key: str) -> tuple[str, str]:
+    """Today's ``(section, key)`` of a possibly old spelling (:data:`ALIASES`)."""
+    return ALIASES.get((section, key), (section, key))
+
+
+def _resolve_aliases(data: dict, where: str) -> dict:
+    """``data`` (sections of a file) with old spellings moved to today's keys; a file that
+    sets both an old key and its new one is refused naming both."""
+    out = {name: dict(values) if isinstance(values, dict) else values
+           for name, values in data.items()}
+    for (old_sec, old_key), (new_sec, new_key) in ALIASES.items():
+        sec = out.get(old_sec)
+        if not isinstance(sec, dict) or old_key not in sec:
+            continue
+        target = out.setdefault(new_sec, {})
+        _check(isinstance(target, dict), f"{where}: [{new_sec}]", "must be a table")
+        _check(new_key not in target, f"{where}: {old_sec}.{old_key}",
+               f"sets the same thing as {new_sec}.{new_key} (its old spelling): "
+               f"keep only {new_sec}.{new_key}")
+        target[new_key] = sec.pop(old_key)
+    return out
 
 
 @dataclass(frozen=True)
@@ -350,6 +411,9 @@ class RunConfig:
         for f in dataclasses.fields(self):
             sec = dataclasses.asdict(getattr(self, f.name))
             out[f.name] = {k: list(v) if isinstance(v, tuple) else v for k, v in sec.items()}
+        overrides = out["actuator"].pop("hydraulic")
+        if overrides:
+            out["actuator"]["hydraulic"] = {k: v for k, v in overrides}
         return out
 
     def to_toml(self) -> str:
@@ -365,6 +429,7 @@ class RunConfig:
     def from_dict(cls, data: dict, where: str = "config") -> "RunConfig":
         sections = {}
         known = {f.name: f.type for f in dataclasses.fields(cls)}
+        data = _resolve_aliases(data, where)
         for name, values in data.items():
             _check(name in known, f"{where}: [{name}]",
                    f"unknown section (known: {', '.join(known)})")
@@ -385,7 +450,9 @@ class RunConfig:
         data = self.to_dict()
         for name, values in sections.items():
             _check(name in data, name, "unknown section")
-            data[name].update(values)
+            for key, value in values.items():
+                sec, key = canonical_key(name, key)
+                data[sec][key] = value
         return RunConfig.from_dict(data, where="override")
 
 
@@ -401,9 +468,18 @@ def _build(sec_cls, values: dict, where: str):
     for key, value in values.items():
         _check(key in fields, f"{where}.{key}",
                f"unknown key (known: {', '.join(fields)})")
+        if sec_cls is ActuatorConfig and key == "hydraulic":
+            kwargs[key] = _overrides(value, f"{where}.{key}")
+            continue
         default = fields[key].default
         kwargs[key] = _coerce(value, default, f"{where}.{key}")
     return sec_cls(**kwargs)
+
+
+def _overrides(values, where: str) -> tuple[tuple[str, float], ...]:
+    """``[actuator.hydraulic]``: a table of numbers, kept as sorted ``(key, value)`` pairs."""
+    _check(isinstance(values, dict), where, f"must be a table, got {values!r}")
+    return tuple((key, _coerce(v, 0.0, f"{where}.{key}")) for key, v in sorted(values.items()))
 
 
 def _coerce(value, default, where: str):

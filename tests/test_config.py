@@ -12,7 +12,8 @@ def test_defaults_are_the_paper_case():
         6, 35.0, 2.5, 0.05, 2)
     assert (c.integration.dt_s, c.integration.gamma, c.integration.beta) == (0.001, 0.5, 1 / 6)
     assert c.integration.dt_s / c.integration.substeps == pytest.approx(1 / 4000)
-    assert (c.cms.mass_kg, c.cms.stroke_limit_m, c.cms.force_capacity_n) == (52.7, 0.078, 24.5e3)
+    assert (c.cms.mass_kg, c.cms.stroke_limit_m, c.actuator.force_capacity_n) == (
+        52.7, 0.078, 24.5e3)
     assert c.motion.target_pga_g == 0.5 and c.interface.model == "cms"
 
 

@@ -358,9 +358,11 @@ def test_the_transfer_function_stays_the_default():
 def test_configuration_errors(tmp_path):
     with pytest.raises(ConfigError, match=r"actuator\.model.*rig\.kind"):
         RunConfig().replace(actuator={"model": "hydraulic"})          # the twin
-    with pytest.raises(ConfigError, match=r"actuator\.model.*rig\.piston_friction_n"):
-        RunConfig().replace(rig={"kind": "mujoco", "piston_friction_n": 20.0},
-                            actuator={"model": "hydraulic"})
+    # one friction key: the old rig.piston_friction_n is the hydraulic model's seal friction
+    cfg = RunConfig().replace(rig={"kind": "mujoco", "piston_friction_n": 20.0},
+                              actuator={"model": "hydraulic"})
+    assert hydraulic_parameters(cfg).coulomb_friction_n == 20.0
+    assert build_actuator(cfg).params.coulomb_friction_n == 20.0
     with pytest.raises(ConfigError, match=r"actuator\.model"):
         RunConfig().replace(actuator={"model": "pneumatic"})
     with pytest.raises(ConfigError, match=r"actuator\.parameters_file"):

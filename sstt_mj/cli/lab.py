@@ -43,11 +43,11 @@ def cmd_force_test(a) -> int:
 
     cfg = RunConfig.load(a.config) if a.config else RunConfig()
     rig = {k: v for k, v in (("mount_stiffness_n_per_m", a.mount_stiffness),
-                             ("piston_friction_n", a.friction),
                              ("force_noise_rms_n", a.force_noise),
                              ("load_cell", a.load_cell)) if v is not None}
-    itf = {} if a.added_delay is None else {"added_delay_s": a.added_delay}
-    cfg = cfg.replace(rig=dict(rig, kind="mujoco"), interface=itf)
+    act = {k: v for k, v in (("seal_friction_n", a.friction),
+                             ("added_delay_s", a.added_delay)) if v is not None}
+    cfg = cfg.replace(rig=dict(rig, kind="mujoco"), actuator=act)
     result = run_force_test(cfg, a.amplitude, a.frequency, a.duration, a.steady_from)
     print(format_summary(result["summary"]))
     for p in write_outputs(result, a.out).values():

@@ -70,7 +70,7 @@ def config_from_args(a) -> RunConfig:
     put("rig", "table", a.table)
     put("rig", "end_stops", False if a.no_end_stops else None)
     put("compensator", "kind", a.compensator)
-    put("interface", "added_delay_s", a.added_delay)
+    put("actuator", "added_delay_s", a.added_delay)
     return cfg.replace(**over) if over else cfg
 
 

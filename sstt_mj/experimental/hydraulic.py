@@ -249,6 +249,50 @@ class HydraulicParameters:
         return cls.from_dict({**FITTED.to_dict(), **data})
 
 
+PARAMETER_BOUNDS = {
+    "piston_area_m2": (1.0e-4, 1.0e-2, "m^2", "0.1-100 cm^2: actuators of 2-200 kN at 20 MPa"),
+    "supply_pressure_pa": (1.0e6, 35.0e6, "Pa", "1-35 MPa (150-5000 psi) laboratory supplies"),
+    "return_pressure_pa": (0.0, 2.0e6, "Pa", "0-2 MPa: a return line's back pressure"),
+    "bulk_modulus_pa": (0.3e9, 1.7e9, "Pa", "air-laden (0.3 GPa) to clean mineral oil "
+                        "(1.7 GPa)"),
+    "dead_volume_m3": (2.0e-5, 3.0e-3, "m^3", "20 mL (a short manifold) to 3 L (long hoses) "
+                       "per chamber"),
+    "half_stroke_m": (0.01, 0.5, "m", "+-10 mm to +-500 mm cylinders"),
+    "valve_frequency_hz": (10.0, 300.0, "Hz", "the spool bandwidth of two-stage servo-valves"),
+    "valve_damping_ratio": (0.05, 1.5, "-", "a spool's damping ratio"),
+    "valve_gain_per_command": (1e-4, 1.0, "1/command unit", "1 to 1e4 command units open "
+                               "the valve fully"),
+    "rated_flow_m3_s": (1.0 * GPM, 100.0 * GPM, "m^3/s", "1-100 gpm servo-valves"),
+    "rated_pressure_drop_pa": (100.0 * PSI, 3000.0 * PSI, "Pa", "rating drops of "
+                               "100-3000 psi (1000 psi is the convention)"),
+    "spool_limit": (0.05, 1.0, "-", "a fraction of the fully open valve"),
+    "spool_delay_s": (0.0, 0.05, "s", "0-50 ms of valve and electronics latency"),
+    "spool_overlap": (0.0, 0.05, "-", "0-5 % of full opening"),
+    "leakage_m3_s_pa": (1.0e-14, 5.0e-10, "m^3/(s Pa)", "tight seals up to a bypass orifice "
+                        "of 30 L/min per MPa"),
+    "coulomb_friction_n": (0.0, 2000.0, "N", "0-2 kN of seal and guide friction"),
+    "coulomb_velocity_m_s": (1.0e-4, 0.1, "m/s", "the smoothing of the Coulomb friction"),
+    "viscous_friction_n_s_m": (1.0, 5000.0, "N s/m", "seals and guides"),
+    "laminar_pressure_pa": (1.0e3, 1.0e6, "Pa", "numerical: the laminar region of an "
+                            "orifice"),
+}
+"""The physical bounds of every parameter: ``name: (low, high, unit, source)``, inclusive.
+The fit (:mod:`~sstt_mj.experimental.hydraulic_fit`) keeps its parameters inside them and
+the configuration's overrides (``[actuator.hydraulic]``) are checked against them
+(docs/hydraulics.md, "Bounds")."""
+
+
+def check_bounds(name: str, value: float) -> str | None:
+    """``None`` when ``value`` lies inside :data:`PARAMETER_BOUNDS` of ``name``, else what
+    is wrong (naming the bound)."""
+    if name not in PARAMETER_BOUNDS:
+        return (f"not a hydraulic parameter (known: {', '.join(PARAMETER_BOUNDS)})")
+    lo, hi, unit, source = PARAMETER_BOUNDS[name]
+    if not (math.isfinite(value) and lo <= value <= hi):
+        return f"must be in [{lo:g}, {hi:g}] {unit} ({source}), got {value!r}"
+    return None
+
+
 # The fitted default, written by
 #     python -m sstt_mj.experimental.hydraulic_fit --from-defaults --write
 # (the fit, from HydraulicParameters()'s first guesses, to Eqn 3.1 over 2-50 Hz under 52.7 kg);

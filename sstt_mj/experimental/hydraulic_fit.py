@@ -32,23 +32,19 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares
 
-from sstt_mj.experimental.hydraulic import (FITTED, HydraulicParameters, linearized)
+from sstt_mj.experimental.hydraulic import (FITTED, PARAMETER_BOUNDS, HydraulicParameters,
+                                           linearized)
 from sstt_mj.paper_case import CMS_MASS_KG, plant_tf
 
-BOUNDS = {
-    "valve_frequency_hz": (10.0, 300.0),
-    "valve_damping_ratio": (0.05, 1.5),
-    "valve_gain_per_command": (1e-4, 1.0),
-    "dead_volume_m3": (2.0e-5, 3.0e-3),
-    "leakage_m3_s_pa": (1.0e-14, 5.0e-10),
-    "viscous_friction_n_s_m": (1.0, 5000.0),
-}
+BOUNDS = {name: PARAMETER_BOUNDS[name][:2] for name in (
+    "valve_frequency_hz", "valve_damping_ratio", "valve_gain_per_command", "dead_volume_m3",
+    "leakage_m3_s_pa", "viscous_friction_n_s_m")}
 """The fitted parameters and their physical bounds (docs/hydraulics.md, "Bounds"):
 spool bandwidth of two-stage servo-valves 10-300 Hz, damping 0.05-1.5; 1e-4..1 opening per
 command unit; 20 mL (a short manifold) to 3 L (long hoses) of dead volume per chamber;
 leakage up to 0.5e-9 m^3/(s Pa) (30 L/min per MPa, a bypass orifice); viscous friction
 1-5000 N s/m."""
-BULK_MODULUS_RANGE_PA = (0.3e9, 1.7e9)
+BULK_MODULUS_RANGE_PA = PARAMETER_BOUNDS["bulk_modulus_pa"][:2]
 """The effective bulk modulus's plausible range (air-laden to clean oil). It is not fitted
 (only ``beta / V_d`` is identifiable), but the stiffest oil column of the bounds takes its
 top."""

@@ -67,12 +67,12 @@ def residual(y, fitted, rate_hz: float, segment_s: float = 2.0) -> dict:
 
 def analytical(cfg: RunConfig, f_hz: float) -> dict:
     """The closed loop at ``f_hz``: gain and phase [deg] of the continuous loop, the 4 kHz
-    loop and the 4 kHz loop with ``interface.added_delay_s`` in it (rounded to samples, as
+    loop and the 4 kHz loop with ``actuator.added_delay_s`` in it (rounded to samples, as
     the actuator does)."""
     itf, rate = cfg.interface, physics_rate_hz(cfg)
     P, C = plant_model(cfg), controller_model(cfg)
     T, Td, _ = loops(P, C, rate, itf.discretization)
-    d = int(round(itf.added_delay_s * rate))
+    d = int(round(cfg.actuator.added_delay_s * rate))
     Pd = discretize(P, rate, "zoh")
     Cd = discretize(C, rate, itf.discretization)
     s = 2j * np.pi * f_hz
@@ -157,9 +157,9 @@ def run_force_test(cfg: RunConfig | None = None, amplitude_n: float = 89.0,
         "steady_from_s": steady_from_s, "rate_hz": rate,
         "mismatch": {"mount_stiffness_n_per_m": cfg.rig.mount_stiffness_n_per_m,
                      "mount_damping_ratio": cfg.rig.mount_damping_ratio,
-                     "piston_friction_n": cfg.rig.piston_friction_n,
+                     "piston_friction_n": cfg.actuator.seal_friction_n,
                      "force_noise_rms_n": cfg.rig.force_noise_rms_n,
-                     "added_delay_s": cfg.interface.added_delay_s},
+                     "added_delay_s": cfg.actuator.added_delay_s},
         "measured": {"amplitude_ratio": fit["amplitude"] / amplitude_n,
                      "phase_lag_deg": -fit["phase_deg"],
                      "residual_rms_n": res["rms"], "residual_dominant_hz": res["dominant_hz"]},

@@ -26,7 +26,7 @@ class MuJoCoRigPlant:
     """The MuJoCo rig as a fixed-base plant: ``step(valve command [V]) -> load cell [N]``.
 
     The table is held at rest (ideal table, zero acceleration), the floors are as
-    configured, the actuator is the rig's own (Eqn 3.1, plus ``interface.added_delay_s``).
+    configured, the actuator is the rig's own (Eqn 3.1, plus ``actuator.added_delay_s``).
     The load cell is read in the ``f_m`` sense, the sense of Eqn 3.1's output.
     """
 

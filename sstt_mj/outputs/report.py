@@ -39,7 +39,7 @@ def warnings(cfg, summary: dict) -> list[str]:
             out.append(f"MuJoCo warning {name}: {n} times.")
     ctrl = summary.get("controller", {})
     if ctrl.get("force_clamped_samples"):
-        out.append(f"The actuator force reached its capacity of {cfg.cms.force_capacity_n:.0f} N "
+        out.append(f"The actuator force reached its capacity of {cfg.actuator.force_capacity_n:.0f} N "
                    f"on {ctrl['force_clamped_samples']} samples.")
     if ctrl.get("saturated_samples"):
         out.append(f"The valve command saturated on {ctrl['saturated_samples']} samples.")
@@ -78,10 +78,11 @@ def describe_config(cfg) -> str:
         f"(gamma {cfg.integration.gamma:g}, beta {cfg.integration.beta:.4g}, dt "
         f"{cfg.integration.dt_s * 1e3:g} ms). The base shear is {lag}, through {interface}; "
         f"controlled mass {c.mass_kg:g} kg, stroke +-{c.stroke_limit_m * 1e3:g} mm, force "
-        f"capacity {c.force_capacity_n / 1e3:g} kN, controller at "
+        f"capacity {cfg.actuator.force_capacity_n / 1e3:g} kN, controller at "
         f"{cfg.integration.substeps / cfg.integration.dt_s:g} Hz; compensation "
         f"'{cfg.compensator.kind}'"
-        + (f", command delay {itf.added_delay_s * 1e3:g} ms" if itf.added_delay_s else "")
+        + (f", command delay {cfg.actuator.added_delay_s * 1e3:g} ms"
+           if cfg.actuator.added_delay_s else "")
         + f". Motion: {motion}, {scale}" + (", " + ", ".join(proc) if proc else "") + ".")
 
 

@@ -7,12 +7,17 @@ A spec names a base configuration and the points to run::
     motion = { duration_s = 30.0 }
     [grid]                              # Cartesian product, first key varies slowest
     "cms.mass_kg" = [30.0, 52.7, 80.0]
-    "interface.added_delay_s" = [0.0, 0.01]
+    "actuator.added_delay_s" = [0.0, 0.01]
     [[points]]                          # extra single points, after the grid
     "interface.model" = "ideal"
     [map]                               # optional: axes and metric of the maps
     x = "cms.mass_kg"
-    y = "interface.added_delay_s"
+    y = "actuator.added_delay_s"
+
+A key is ``"section.field"`` as in a configuration file; the old spellings of moved keys
+(``interface.added_delay_s``, ``rig.piston_friction_n``, ``cms.force_capacity_n``:
+:data:`sstt_mj.config.ALIASES`) are accepted and keep their name as the results' column;
+a hydraulic parameter is ``"actuator.hydraulic.<parameter>"``.
 
 Every point is validated (it builds a :class:`~sstt_mj.config.RunConfig`) before any run
 starts. Each point is an ordinary :func:`sstt_mj.assemble.run`, on a local process pool
@@ -39,7 +44,7 @@ from typing import Any, Iterator
 import pandas as pd
 import tomli_w
 
-from sstt_mj.config import ConfigError, RunConfig, read_toml
+from sstt_mj.config import ALIASES, ConfigError, RunConfig, canonical_key, read_toml
 
 SPEC_KEYS = ("base_config", "base", "grid", "points", "map")
 STATUSES = ("ok", "unstable", "error")
@@ -133,20 +138,43 @@ def point_id(config: dict) -> str:
 def _flat(table: dict, where: str) -> dict[str, Any]:
     """``{"cms": {"mass_kg": v}}`` (TOML dotted keys) and ``{"cms.mass_kg": v}`` alike."""
     out = {}
-    for key, value in table.items():
-        if isinstance(value, dict):
-            for sub, v in value.items():
-                out[f"{key}.{sub}"] = v
-        else:
-            out[key] = value
+
+    def walk(prefix, t):
+        for key, value in t.items():
+            name = f"{prefix}{key}"
+            if isinstance(value, dict):
+                walk(f"{name}.", value)
+            else:
+                out[name] = value
+
+    walk("", table)
     for key in out:
         _check_key(key, where)
     return out
 
 
+def _split(key: str) -> tuple[str, str, str]:
+    """``(section, field, parameter)`` of today's spelling: ``parameter`` is the hydraulic
+    parameter of ``actuator.hydraulic.<parameter>``, else empty."""
+    sec, _, name = key.partition(".")
+    name, _, sub = name.partition(".")
+    sec, name = canonical_key(sec, name)
+    return sec, name, sub
+
+
 def _check_key(key: str, where: str) -> None:
     sections = {f.name: f.default_factory for f in dataclasses.fields(RunConfig)}
     sec, _, name = key.partition(".")
+    if sec == "actuator" and name.startswith("hydraulic."):
+        from sstt_mj.experimental.hydraulic import PARAMETER_BOUNDS
+
+        param = name.partition(".")[2]
+        if param not in PARAMETER_BOUNDS:
+            raise SweepError(f"{where}: key {key!r}: unknown hydraulic parameter "
+                             f"(known: {', '.join(PARAMETER_BOUNDS)})")
+        return
+    if (sec, name) in ALIASES:
+        return
     if not name or "." in name:
         raise SweepError(f"{where}: key {key!r} must be 'section.field'")
     if sec not in sections:
@@ -249,8 +277,11 @@ def load_spec(path) -> Spec:
 def _apply(base: dict, overrides: dict, here: Path) -> dict:
     out = {sec: dict(vals) for sec, vals in base.items()}
     for key, value in overrides.items():
-        sec, _, name = key.partition(".")
-        out[sec][name] = _resolve_path(value, here) if key == "motion.file" else value
+        sec, name, sub = _split(key)
+        if sub:
+            out[sec][name] = {**out[sec].get(name, {}), sub: value}
+        else:
+            out[sec][name] = _resolve_path(value, here) if key == "motion.file" else value
     return out
 
 
@@ -284,8 +315,10 @@ def map_axes(spec: Spec) -> tuple[str, str] | None:
 
 
 def _cell(config: dict, key: str):
-    sec, _, name = key.partition(".")
+    sec, name, sub = _split(key)
     value = config[sec][name]
+    if sub:
+        value = value.get(sub, None) if isinstance(value, dict) else None
     return json.dumps(value) if isinstance(value, list) else value
 
 
