@@ -21,8 +21,10 @@ import pytest  # noqa: E402
 from sstt_mj import paper_case as paper  # noqa: E402
 from sstt_mj.assemble import build_actuator, hydraulic_parameters, run  # noqa: E402
 from sstt_mj.config import ConfigError, RunConfig  # noqa: E402
+from sstt_mj.coupling.loop import UnstableRunError  # noqa: E402
 from sstt_mj.experimental.actuator import IdentifiedActuator  # noqa: E402
-from sstt_mj.experimental.hydraulic import (FITTED, HydraulicActuator,  # noqa: E402
+from sstt_mj.experimental.hydraulic import (CYLINDER_TOLERANCE_M, FITTED,  # noqa: E402
+                                            HydraulicActuator,
                                             HydraulicParameters, linearized,
                                             stability_margin, valve_flows)
 from sstt_mj.experimental import hydraulic_fit  # noqa: E402
@@ -333,8 +335,11 @@ def test_the_margin_is_real_the_coupling_fails_beyond_it():
 
 
 # ---- the rig and the configuration ----------------------------------------------------------
-HYDRAULIC_RUN = {"rig": {"kind": "mujoco", "end_stops": False},
-                 "motion": {"duration_s": 3.0}, "actuator": {"model": "hydraulic"}}
+HYDRAULIC_RUN = {"rig": {"kind": "mujoco", "end_stops": False}, "cms": {"mass_kg": 140.0},
+                 "motion": {"duration_s": 3.0, "highpass_hz": 0.5},
+                 "actuator": {"model": "hydraulic"}}
+"""A case whose stroke stays inside the cylinder (the paper's 52.7 kg drives it out at
+about 2 s without end stops: test_a_run_whose_piston_leaves_the_cylinder_stops)."""
 
 
 def test_a_short_mujoco_run_with_the_hydraulic_actuator():
@@ -346,6 +351,48 @@ def test_a_short_mujoco_run_with_the_hydraulic_actuator():
     assert np.all(np.isfinite(res.histories.achieved_force))
     assert np.max(np.abs(res.histories.achieved_force)) > 100.0     # it pushed
     assert res.summary["rig"]["mujoco_warnings"] == {}
+
+
+OUT_OF_STROKE = {"rig": {"kind": "mujoco", "end_stops": False},
+                 "motion": {"duration_s": 4.0}, "actuator": {"model": "hydraulic"}}
+
+
+def test_a_run_whose_piston_leaves_the_cylinder_stops():
+    cfg = RunConfig().replace(**OUT_OF_STROKE)
+    with pytest.raises(UnstableRunError, match=r"left the cylinder.*78\.0 mm"):
+        run(cfg)
+    res = run(cfg, keep_unstable=True)                    # what was recorded stays
+    s = res.summary
+    assert s["status"] == "unstable" and "left the cylinder" in s["reason"]
+    assert "half_stroke_m" in s["reason"] and 1.0 < s["unstable_at_s"] < 4.0
+    assert res.histories.t[-1] == pytest.approx(s["unstable_at_s"])
+    L = FITTED.half_stroke_m
+    assert np.max(np.abs(res.histories.stroke)) > L + CYLINDER_TOLERANCE_M
+    assert s["actuator"]["out_of_stroke_samples"] > 0
+
+
+def test_a_run_inside_the_stroke_is_not_stopped():
+    # the issue's in-stroke case: 140 kg, 0.5 Hz high-pass, end stops in place
+    cfg = RunConfig().replace(rig={"kind": "mujoco"}, cms={"mass_kg": 140.0},
+                              motion={"duration_s": 4.0, "highpass_hz": 0.5},
+                              actuator={"model": "hydraulic"})
+    res = run(cfg)
+    assert res.summary["status"] == "ok"
+    assert res.summary["actuator"]["out_of_stroke_samples"] == 0
+    assert res.summary["stroke"]["peak_mm"] < 78.0
+
+
+def test_the_end_stops_touching_is_not_leaving_the_cylinder():
+    """A soft end stop lets the piston penetrate a fraction of a mm past +-L: counted, not
+    stopped (the tolerance :data:`CYLINDER_TOLERANCE_M`)."""
+    act = HydraulicActuator(FITTED)
+    L = FITTED.half_stroke_m
+    act.step(0.0, L + 0.5e-3, 0.0)
+    assert act.out_of_stroke_samples == 1 and act.left_cylinder() is None
+    act.step(0.0, -(L + CYLINDER_TOLERANCE_M + 1e-4), 0.0)
+    assert "left the cylinder" in act.left_cylinder()
+    act.reset()
+    assert act.left_cylinder() is None and act.peak_outside_stroke_m == 0.0
 
 
 def test_the_transfer_function_stays_the_default():

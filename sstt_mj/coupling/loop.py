@@ -118,16 +118,23 @@ class StructuralSteps:
     clamped_samples : callable() -> int, or None
         The actuator's count of samples at its force capacity (an actuator held there for
         most of a check window also stops the run); ``None`` where it is not known.
+    left_cylinder : callable() -> str or None, or None
+        Why the run must stop because the piston left its cylinder, else None (the
+        hydraulic actuator's :meth:`~sstt_mj.experimental.hydraulic.HydraulicActuator.
+        left_cylinder`); checked every structural step. ``None``: an actuator without a
+        cylinder (the transfer function).
     """
 
     CHECK_EVERY = 100
 
     def __init__(self, computational, substeps: int, compensator=None,
-                 divergence_limit_m: float = 10.0, clamped_samples=None):
+                 divergence_limit_m: float = 10.0, clamped_samples=None,
+                 left_cylinder=None):
         self.comp, self.substeps = computational, int(substeps)
         self.compensator = compensator
         self.divergence_limit_m = float(divergence_limit_m)
         self.clamped_samples = clamped_samples
+        self.left_cylinder = left_cylinder
         self._clamped_at_check = 0
 
     def begin(self, ground_accel_fast, dt: float, sample) -> Histories:
@@ -157,6 +164,10 @@ class StructuralSteps:
         ``CHECK_EVERY`` steps) the divergence check."""
         shear = self.comp.step(sample.separation_accel)
         self._record(H, n + 1, shear, sample, reference, command)
+        if self.left_cylinder is not None:
+            reason = self.left_cylinder()
+            if reason is not None:
+                raise UnstableRunError(float(H.t[n + 1]), reason, H, n + 1)
         if (n + 1) % self.CHECK_EVERY == 0:
             self._check(H, n + 1)
 
@@ -228,8 +239,10 @@ class CouplingLoop:
         if compensator is not None and delay_steps == 0:
             raise ValueError("a compensator makes no sense with exact (no-lag) coupling")
         self.force_loop = ForceLoop(rig, controller)
+        actuator = getattr(rig, "actuator", None)
         self.steps = StructuralSteps(computational, substeps, compensator, divergence_limit_m,
-                                     self._clamped_samples)
+                                     self._clamped_samples,
+                                     getattr(actuator, "left_cylinder", None))
         self.substeps, self.delay_steps = int(substeps), delay_steps
 
     def _clamped_samples(self) -> int:

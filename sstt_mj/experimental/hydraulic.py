@@ -64,6 +64,12 @@ PSI = 6894.757
 GPM = 6.309020e-5
 """One US gallon per minute [m^3/s]."""
 
+CYLINDER_TOLERANCE_M = 2.0e-3
+"""How far past ``+-L`` the stroke may go before the piston counts as having left the
+cylinder [m]: a soft end stop's contact penetration (about ``v sqrt(m / k)``: 1 mm at the
+valve's largest velocity, 0.9 m/s, under 52.7 kg against the rig's 5e7 N/m stops; 1.7 mm
+under 140 kg) is not leaving the cylinder."""
+
 SUPPLY_PRESSURE_PA = 3000.0 * PSI
 RETURN_PRESSURE_PA = 50.0 * PSI
 
@@ -340,6 +346,11 @@ class HydraulicActuator:
         Samples in which the spool sat at its limit.
     out_of_stroke_samples : int
         Samples whose stroke lay outside ``+-L`` (volumes then taken at the end).
+    peak_outside_stroke_m : float
+        The largest ``|stroke|`` of those samples [m]; 0 while the piston stayed inside.
+    cylinder_half_length_m : float
+        ``L`` [m]; the coupling loop stops a run whose stroke passes ``L`` by more than
+        :data:`CYLINDER_TOLERANCE_M` (:meth:`left_cylinder`).
     """
 
     name = "hydraulic"
@@ -367,6 +378,7 @@ class HydraulicActuator:
         self._kq = p.no_load_flow_m3_s
         self._dp0 = 0.5 * (p.supply_pressure_pa - p.return_pressure_pa)
         self._lam = p.laminar_pressure_pa
+        self.cylinder_half_length_m = p.half_stroke_m
         self.reset()
 
     def reset(self) -> None:
@@ -375,6 +387,7 @@ class HydraulicActuator:
         self.spool = self._spool_rate = 0.0
         self.force = self.pressure_force = 0.0
         self.clamped_samples = self.spool_saturated_samples = self.out_of_stroke_samples = 0
+        self.peak_outside_stroke_m = 0.0
         self._buf = [0.0] * max(self._nd, 1)
         self._k = 0
 
@@ -393,9 +406,13 @@ class HydraulicActuator:
         s = float(stroke)
         A, L = p.piston_area_m2, p.half_stroke_m
         if s > L:
+            if s > self.peak_outside_stroke_m:
+                self.peak_outside_stroke_m = s
             s = L
             self.out_of_stroke_samples += 1
         elif s < -L:
+            if -s > self.peak_outside_stroke_m:
+                self.peak_outside_stroke_m = -s
             s = -L
             self.out_of_stroke_samples += 1
         Vd, beta, hs = p.dead_volume_m3, p.bulk_modulus_pa, self._hs
@@ -472,6 +489,17 @@ class HydraulicActuator:
         self.pressure_force = -fp
         self.force = friction - fp
         return self.force
+
+
+    def left_cylinder(self) -> str | None:
+        """Why the run must stop, if the piston has left the cylinder (its stroke passed
+        ``+-L`` by more than :data:`CYLINDER_TOLERANCE_M`); else None."""
+        L = self.cylinder_half_length_m
+        if self.peak_outside_stroke_m <= L + CYLINDER_TOLERANCE_M:
+            return None
+        return (f"the piston left the cylinder: stroke {self.peak_outside_stroke_m * 1e3:.1f}"
+                f" mm, beyond the cylinder's +-{L * 1e3:.1f} mm (half_stroke_m; "
+                f"{self.out_of_stroke_samples} samples outside)")
 
 
 def valve_flows(params: HydraulicParameters, spool: float, p1: float, p2: float
