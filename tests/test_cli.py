@@ -171,3 +171,60 @@ def test_user_errors_of_every_command_say_sstt_error(tmp_path, capsys, argv, mes
     err = capsys.readouterr().err
     assert code == 2 and err.startswith("sstt: error:") and message in err, err
     assert "Traceback" not in err
+
+
+# ---- sstt fit-actuator ----------------------------------------------------------------------
+def test_fit_actuator_writes_a_parameter_file_that_a_run_reads(tmp_path, capsys):
+    from sstt_mj.experimental.hydraulic import FITTED, HydraulicParameters
+
+    fit = tmp_path / "fit" / "actuator.json"
+    assert main(["fit-actuator", "--out", str(fit)]) == 0        # from the stored default
+    printed = capsys.readouterr().out
+    assert "residual over 2-50 Hz" in printed and "residual over 1-80 Hz" in printed
+    assert "the zero at 1.61 Hz" in printed and "finite DC gain" in printed
+    data = json.loads(fit.read_text())
+    assert data["meets_goal"] and data["target"] == "Eqn 3.1"
+    assert data["max_error_db_fit_band"] <= 1.0 and data["max_error_deg_fit_band"] <= 5.0
+    params = HydraulicParameters.load(fit)
+    for name in data["fitted"]:                                 # it finds the stored set
+        assert getattr(params, name) == pytest.approx(getattr(FITTED, name), rel=1e-3)
+    cfg = tmp_path / "hydraulic.toml"
+    cfg.write_text('[rig]\nkind = "mujoco"\n[cms]\nmass_kg = 140.0\n[motion]\nhighpass_hz = 0.5\n'
+                   f'[actuator]\nmodel = "hydraulic"\nparameters_file = "{fit}"\n')
+    out = tmp_path / "run"
+    assert main(["run", "--config", str(cfg), "--duration", "1", "--out", str(out),
+                 "--quiet", "--no-recording"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "ok" and summary["actuator"]["model"] == "HydraulicActuator"
+    assert f'parameters_file = "{fit}"' in (out / "config.toml").read_text()
+
+
+def test_fit_actuator_to_a_plant_fit_json_of_sstt_identify(tmp_path, capsys):
+    from sstt_mj import paper_case as paper
+
+    P = paper.plant_tf()
+    plant = tmp_path / "plant_fit.json"       # the two keys fit-actuator reads
+    plant.write_text(json.dumps({"num": [float(c) for c in P.num[0][0]],
+                                 "den": [float(c) for c in P.den[0][0]]}))
+    out = tmp_path / "a.json"
+    assert main(["fit-actuator", "--plant", str(plant), "--max-iterations", "20",
+                 "--out", str(out)]) == 0
+    assert f"fit to {plant}" in capsys.readouterr().out
+    assert json.loads(out.read_text())["meets_goal"]
+
+
+@pytest.mark.parametrize("text, message", [
+    (None, "file not found"),
+    ('{"num": [1, 2', "not valid JSON"),
+    ('{"orders": [2, 4]}', "no transfer function"),
+    ('{"num": [1.0], "den": []}', "'den' must be a non-empty list"),
+    ('{"num": [1.0, 2.0, 3.0], "den": [1.0, 2.0]}', "improper"),
+])
+def test_fit_actuator_refuses_a_bad_plant_file(tmp_path, capsys, text, message):
+    plant = tmp_path / "plant_fit.json"
+    if text is not None:
+        plant.write_text(text)
+    assert main(["fit-actuator", "--plant", str(plant), "--out", str(tmp_path / "o.json")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("sstt: error: --plant") and message in err and str(plant) in err
+    assert not (tmp_path / "o.json").exists()

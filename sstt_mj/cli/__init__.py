@@ -13,6 +13,7 @@ module         commands
 ``identify``   ``identify``: white-noise identification of the actuator
 ``bridge``     ``rig-emulator``, ``host``, ``export-c``: the hardware bridge
 ``lab``        ``force-test``, ``rig-frf``: experiments on the MuJoCo rig
+``actuator``   ``fit-actuator``: the hydraulic actuator's parameters from a transfer function
 =============  ===============================================================
 
 A user error (bad option value, missing or malformed file) prints ``sstt: error: ...``
@@ -27,12 +28,13 @@ import sys
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering; before mujoco is imported
 
-from sstt_mj.cli import bridge, design, identify, lab, outputs, run, sweep  # noqa: E402
+from sstt_mj.cli import (actuator, bridge, design, identify, lab, outputs, run,  # noqa: E402
+                         sweep)
 from sstt_mj.config import ConfigError  # noqa: E402
 from sstt_mj.coupling.loop import UnstableRunError  # noqa: E402
 from sstt_mj.motion.records import GroundMotionError  # noqa: E402
 
-GROUPS = (run, outputs, sweep, design, identify, bridge, lab)
+GROUPS = (run, outputs, sweep, design, identify, bridge, lab, actuator)
 
 
 def parser() -> argparse.ArgumentParser:

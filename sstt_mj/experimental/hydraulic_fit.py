@@ -12,7 +12,11 @@ the assumed bulk modulus and area), the cross-port leakage (the oil column's dam
 the viscous friction (the zero near 1.6 Hz); area, pressures, bulk modulus, stroke and the
 valve's rated flow stay at their documented assumptions.
 
-Command line (regenerates the stored default set of ``hydraulic.py``)::
+The user's command is ``sstt fit-actuator`` (:mod:`sstt_mj.cli.actuator`): Eqn 3.1 or
+the ``plant_fit.json`` of ``sstt identify`` (:func:`load_target`), the report
+(:func:`report_lines`) and the parameter file (:func:`write_parameters`) that
+``[actuator] parameters_file`` reads. This module's own command line regenerates the
+stored default set of ``hydraulic.py``::
 
     python -m sstt_mj.experimental.hydraulic_fit            # fit and report
     python -m sstt_mj.experimental.hydraulic_fit --write    # ... and store it in hydraulic.py
@@ -68,7 +72,8 @@ class FitResult:
     cost: float
 
     def to_dict(self) -> dict:
-        return {"parameters": self.params.to_dict(), "mass_kg": self.mass_kg,
+        return {"parameters": self.params.to_dict(), "fitted": list(NAMES),
+                "mass_kg": self.mass_kg,
                 "fit_band_hz": list(FIT_BAND_HZ), "report_band_hz": list(REPORT_BAND_HZ),
                 "max_error_db_fit_band": self.max_db_fit,
                 "max_error_deg_fit_band": self.max_deg_fit,
@@ -96,10 +101,11 @@ def _with(base: HydraulicParameters, theta: np.ndarray) -> HydraulicParameters:
 
 
 def fit(target=None, mass: float = CMS_MASS_KG, base: HydraulicParameters = FITTED,
-        n_points: int = 120) -> FitResult:
+        n_points: int = 120, max_nfev: int = 2000) -> FitResult:
     """Fit :data:`NAMES` of ``base`` (inside :data:`BOUNDS`) so that the fixed-base
     linearisation under ``mass`` matches ``target``'s frequency response over
-    :data:`FIT_BAND_HZ`; the starting point is ``base`` (clipped into the bounds)."""
+    :data:`FIT_BAND_HZ`; the starting point is ``base`` (clipped into the bounds), at most
+    ``max_nfev`` evaluations of the residual."""
     target = plant_tf() if target is None else target
     f = np.geomspace(*FIT_BAND_HZ, n_points)
     H = _response(target, f)
@@ -113,7 +119,7 @@ def fit(target=None, mass: float = CMS_MASS_KG, base: HydraulicParameters = FITT
                                np.degrees(np.angle(ratio)) / PHASE_WEIGHT_DEG])
 
     sol = least_squares(residual, x0, bounds=(lo, hi), x_scale=1.0, xtol=1e-12,
-                        ftol=1e-12, gtol=1e-12, max_nfev=2000)
+                        ftol=1e-12, gtol=1e-12, max_nfev=max_nfev)
     params = _with(base, sol.x)
     return evaluate(params, target, mass, cost=float(sol.cost))
 
@@ -161,6 +167,77 @@ def meaning(params: HydraulicParameters, mass: float = CMS_MASS_KG) -> list[str]
     ]
 
 
+class PlantFileError(ValueError):
+    """A ``plant_fit.json`` that is missing or holds no usable transfer function."""
+
+
+def load_target(path):
+    """The transfer function (python-control) of a ``plant_fit.json`` written by
+    ``sstt identify`` (``num`` and ``den``, highest power first, valve command to force);
+    :class:`PlantFileError` naming the file for a missing or malformed one."""
+    import control as ct
+
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise PlantFileError(f"{path}: file not found") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise PlantFileError(f"{path}: not valid JSON ({exc})") from None
+    if not isinstance(data, dict) or "num" not in data or "den" not in data:
+        raise PlantFileError(f"{path}: no transfer function: expected the 'num' and 'den' "
+                             "lists of a plant_fit.json written by sstt identify")
+    coeffs = {}
+    for key in ("num", "den"):
+        c = data[key]
+        if (not isinstance(c, list) or not c or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                for v in c)):
+            raise PlantFileError(f"{path}: '{key}' must be a non-empty list of finite "
+                                 f"numbers, got {c!r}")
+        coeffs[key] = [float(v) for v in c]
+    num, den = coeffs["num"], coeffs["den"]
+    if den[0] == 0.0 or not any(num):
+        raise PlantFileError(f"{path}: the leading 'den' coefficient and 'num' must not be "
+                             "zero")
+    if len(num) > len(den):
+        raise PlantFileError(f"{path}: improper transfer function ({len(num) - 1} zeros, "
+                             f"{len(den) - 1} poles)")
+    return ct.tf(num, den)
+
+
+def report_lines(res: FitResult, target_name: str = "Eqn 3.1") -> list[str]:
+    """The fit's residuals over both bands, the fitted values and what each means."""
+    lines = [
+        f"fit to {target_name} under {res.mass_kg:g} kg",
+        f"residual over {FIT_BAND_HZ[0]:g}-{FIT_BAND_HZ[1]:g} Hz: max {res.max_db_fit:.3f} dB,"
+        f" {res.max_deg_fit:.2f} deg (goal {GOAL_DB:g} dB / {GOAL_DEG:g} deg: "
+        f"{'met' if res.meets_goal else 'NOT met'})",
+        f"residual over {REPORT_BAND_HZ[0]:g}-{REPORT_BAND_HZ[1]:g} Hz: max "
+        f"{res.max_db_report:.3f} dB, {res.max_deg_report:.2f} deg",
+        "fitted parameters (inside the bounds of docs/hydraulics.md):"]
+    for n in NAMES:
+        lo, hi = BOUNDS[n]
+        lines.append(f"  {n} = {getattr(res.params, n):.6g}   [{lo:g}, {hi:g}]")
+    lines.append("what they mean:")
+    lines += ["  " + line for line in meaning(res.params, res.mass_kg)]
+    if not res.meets_goal:
+        lines.append("the goal is not met: the best set inside the bounds is reported; "
+                     "a parameter at a bound above is what limits it")
+    return lines
+
+
+def write_parameters(res: FitResult, path, target_name: str = "Eqn 3.1") -> Path:
+    """Write the fit report with its ``parameters`` (what ``[actuator] parameters_file``
+    and :meth:`HydraulicParameters.load` read)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data = {"target": target_name, **res.to_dict(),
+            "meaning": meaning(res.params, res.mass_kg)}
+    path.write_text(json.dumps(data, indent=2) + "\n")
+    return path
+
+
 def write_fitted(params: HydraulicParameters, path=None) -> Path:
     """Replace the ``FITTED_VALUES`` block of hydraulic.py with ``params``' fitted
     fields."""
@@ -203,17 +280,11 @@ def main(argv=None) -> int:
     args = _arguments(sys.argv[1:] if argv is None else argv)
     base = HydraulicParameters() if args["from_defaults"] else FITTED
     res = fit(mass=args["mass"], base=base)
-    print(f"fit over {FIT_BAND_HZ[0]:g}-{FIT_BAND_HZ[1]:g} Hz: max {res.max_db_fit:.3f} dB, "
-          f"{res.max_deg_fit:.2f} deg (goal {GOAL_DB} dB / {GOAL_DEG} deg: "
-          f"{'met' if res.meets_goal else 'NOT met'})")
-    print(f"over {REPORT_BAND_HZ[0]:g}-{REPORT_BAND_HZ[1]:g} Hz: max {res.max_db_report:.3f} dB, "
-          f"{res.max_deg_report:.2f} deg")
+    print("\n".join(report_lines(res)))
     for n in NAMES:
         print(f"  {n} = {getattr(res.params, n)!r}")
-    for line in meaning(res.params, args["mass"]):
-        print("  " + line)
     if args["json"]:
-        Path(args["json"]).write_text(json.dumps(res.to_dict(), indent=2) + "\n")
+        write_parameters(res, args["json"])
     if args["write"]:
         print(f"stored in {write_fitted(res.params)}")
     return 0
