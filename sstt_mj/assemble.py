@@ -51,12 +51,34 @@ def building_from(cfg: RunConfig) -> ShearBuilding:
                              s.damping_ratio, s.damping_model,
                              floor_masses=s.floor_masses_kg,
                              story_stiffnesses=s.story_stiffness_n_per_m,
-                             story_dampings=s.story_damping_n_s_per_m)
+                             story_dampings=s.story_damping_n_s_per_m,
+                             yielding=s.yielding())
+    if building.yielding and cfg.rig.kind == "mujoco":
+        raise ConfigError("structure.yield_drift_m: yielding stories run on the twin, the "
+                          "computational floors and the reference; the MuJoCo rig's "
+                          "yielding story is not there yet (use rig.kind = 'twin')")
     try:
         check_newmark_stability(building, s.split_floor, it.dt_s, it.gamma, it.beta)
     except NewmarkStabilityError as exc:
         raise ConfigError(f"integration: {exc}") from None
     return building
+
+
+def yielding_summary(building: ShearBuilding, u_test, u_entire) -> dict:
+    """Per yielding story, from the floor displacements of the substructured test and of
+    the entire-structure reference: peak ductility ``max |x| / x_y`` and hysteretic energy
+    ``(1 - alpha) k0 x_y * integral z dx`` [J] (``z`` recomputed along the drifts with the
+    Newmark step's own update: :func:`~sstt_mj.structure.bouc_wen.story_hysteresis`)."""
+    from sstt_mj.structure.bouc_wen import story_hysteresis
+
+    out = {"stories": [j + 1 for j, p in enumerate(building.yielding) if p is not None]}
+    for label, u in (("", u_test), ("entire_", u_entire)):
+        drifts = np.diff(np.asarray(u), axis=1, prepend=0.0)
+        rows = [r for r in story_hysteresis(building.stiffnesses, building.yielding, drifts)
+                if r is not None]
+        out[f"{label}peak_ductility"] = [r["peak_ductility"] for r in rows]
+        out[f"{label}hysteretic_energy_j"] = [r["hysteretic_energy_j"] for r in rows]
+    return out
 
 
 def prepare_motion(cfg: RunConfig) -> tuple[GroundMotion, float]:
@@ -266,6 +288,8 @@ def run(cfg: RunConfig, progress=None, keep_unstable: bool = False) -> RunResult
                           else building.damping_model),
         "natural_frequencies_hz": building.natural_frequencies_hz.tolist(),
         "modal_damping_ratios": zetas.tolist()}
+    if building.yielding:
+        summary["yielding"] = yielding_summary(building, H.u, entire.u)
     summary["controller"] = {"name": getattr(loop.controller, "name", "?"),
                              "saturated_samples": int(loop.controller.saturated_samples),
                              "force_clamped_samples":

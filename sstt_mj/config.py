@@ -75,6 +75,35 @@ class StructureConfig:
     story_damping_n_s_per_m: tuple[float, ...] = ()
     """Dashpot of story j [N s/m], `floors` values (>= 0); needs damping_model = "story" and
     damping_ratio left at its default; empty: damping_ratio in damping_model."""
+    yield_drift_m: tuple[float, ...] = ()
+    """Bouc-Wen yield drift of story j [m], `floors` values (>= 0; 0: story j stays elastic);
+    empty: every story elastic. The yield force is the story stiffness times it."""
+    post_yield_ratio: tuple[float, ...] = ()
+    """Post-yield stiffness ratio alpha of story j [-], in [0, 1); empty: 0.1 in every
+    yielding story. Needs yield_drift_m."""
+    bouc_wen_n: tuple[float, ...] = ()
+    """Bouc-Wen exponent n of story j (>= 1; larger: sharper knee); empty: 1. Needs
+    yield_drift_m."""
+    bouc_wen_beta: tuple[float, ...] = ()
+    """Bouc-Wen beta of story j, in [0, 1] (gamma = 1 - beta; 0.5 unloads with the initial
+    stiffness); empty: 0.5. Needs yield_drift_m."""
+
+    def yielding(self) -> tuple:
+        """Per story a :class:`~sstt_mj.structure.bouc_wen.BoucWen` or None (elastic);
+        empty when no story yields."""
+        from sstt_mj.structure.bouc_wen import BoucWen
+
+        if not any(self.yield_drift_m):
+            return ()
+        out = []
+        for j, xy in enumerate(self.yield_drift_m):
+            if xy == 0:
+                out.append(None)
+                continue
+            pick = lambda values, default: values[j] if values else default  # noqa: E731
+            out.append(BoucWen(xy, pick(self.post_yield_ratio, 0.1),
+                               pick(self.bouc_wen_n, 1.0), pick(self.bouc_wen_beta, 0.5)))
+        return tuple(out)
 
     def validate(self) -> None:
         w = "structure"
@@ -106,6 +135,22 @@ class StructureConfig:
                 _check(getattr(self, short) == default[short].default, f"{w}.{short}",
                        f"{key} replaces it: leave {short} at its default "
                        f"({default[short].default!r}) or drop {key}")
+        for key, ok, what in (
+                ("yield_drift_m", lambda v: v >= 0, ">= 0 (0: an elastic story)"),
+                ("post_yield_ratio", lambda v: 0 <= v < 1, "in [0, 1)"),
+                ("bouc_wen_n", lambda v: v >= 1, ">= 1"),
+                ("bouc_wen_beta", lambda v: 0 <= v <= 1, "in [0, 1]")):
+            values = getattr(self, key)
+            if not values:
+                continue
+            _check(key == "yield_drift_m" or bool(self.yield_drift_m), f"{w}.{key}",
+                   "needs yield_drift_m (the yielding stories' yield drifts)")
+            _check(len(values) == self.floors, f"{w}.{key}",
+                   f"needs one value per story ({self.floors} for floors = {self.floors}), "
+                   f"got {len(values)}")
+            for j, v in enumerate(values):
+                _check(math.isfinite(v) and ok(v), f"{w}.{key}[{j}]",
+                       f"must be {what} and finite, got {v:g} (story {j + 1})")
 
 
 @dataclass(frozen=True)

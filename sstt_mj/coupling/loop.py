@@ -296,6 +296,10 @@ class CouplingLoop:
         S, N = self.substeps, len(H.t) - 1
         rig, comp, steps = self.rig, self.comp, self.steps
         exact = self.delay_steps == 0
+        yielding = exact and (getattr(rig, "hysteretic", False)
+                               or getattr(comp, "hysteretic", False))
+        if yielding:
+            from sstt_mj.computational import exact_interface_force
         record = (H.reference_fast, H.command_fast, H.force_fast)
         force_step, finish, reference, sample = (self.force_loop.step, steps.finish,
                                                  steps.reference, rig.sample)
@@ -305,9 +309,12 @@ class CouplingLoop:
             k0 = n * S
             if exact:
                 a_t = ag_fast[k0 + S]
-                a0, h = rig.affine_separation_accel(a_t)
-                R0, g = comp.affine_shear()
-                f = (R0 + g * a0) / (1.0 - g * h)
+                if yielding:   # iterate the interface force within the step
+                    f = exact_interface_force(rig, comp, a_t, H.base_shear[n], n, dt)
+                else:
+                    a0, h = rig.affine_separation_accel(a_t)
+                    R0, g = comp.affine_shear()
+                    f = (R0 + g * a0) / (1.0 - g * h)
                 rig.step_exact(f, a_t)
                 r = u = f
                 for rec in record:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from sstt_mj.experimental.interface import RigSample
-from sstt_mj.structure.newmark import Newmark
+from sstt_mj.structure.bouc_wen import newmark_for
 from sstt_mj.structure.building import LinearSubstructure
 
 
@@ -60,8 +60,10 @@ class NumericalTwin:
         nd = sub.ndof
         e_top = np.zeros(nd)
         e_top[-1] = 1.0
-        self.nm = Newmark(sub.M, sub.C, sub.K, np.column_stack([sub.influence, e_top]),
-                          dt, gamma, beta)
+        # the linear Newmark (one matrix product a step) unless a story yields: then
+        # Newton iterations on the Bouc-Wen stories within the step
+        self.nm = newmark_for(sub, np.column_stack([sub.influence, e_top]), dt, gamma, beta)
+        self.hysteretic = sub.is_yielding
         self._in = np.zeros(2)
         self.reset()
 
@@ -105,11 +107,22 @@ class NumericalTwin:
 
     def affine_separation_accel(self, table_accel: float) -> tuple[float, float]:
         """``(a0, h)`` with next step's floor-i absolute acceleration ``a0 + h f`` (exact
-        coupling with an ideal actuator, no lag)."""
+        coupling with an ideal actuator, no lag; linear floors only)."""
+        if self.hysteretic:
+            raise ValueError("affine_separation_accel: the floors yield, the separation "
+                             "acceleration is not affine in the force "
+                             "(use trial_separation_accel)")
         nm, nd = self.nm, self.n_floors
         row = 3 * nd - 1
         a0 = float(nm.A[row] @ nm.state) + nm.B[row, 0] * table_accel + table_accel
         return a0, float(nm.B[row, 1])
+
+    def trial_separation_accel(self, force: float, table_accel: float) -> float:
+        """Floor i's absolute acceleration at the end of the next step under an
+        end-of-step ``force``, the state left untouched (exact coupling with yielding
+        floors: the interface force is iterated on it)."""
+        state = self.nm.step(np.array([table_accel, force]), commit=False)
+        return float(state[3 * self.n_floors - 1]) + table_accel
 
     def step_exact(self, force: float, table_accel: float) -> None:
         """One whole structural step with a known end-of-step force (ideal, no lag)."""

@@ -54,6 +54,7 @@ import numpy as np
 import scipy.linalg
 
 from sstt_mj import paper_case as paper
+from sstt_mj.structure.bouc_wen import BoucWen
 
 DAMPING_MODELS = ("story", "rayleigh")
 
@@ -90,6 +91,11 @@ class LinearSubstructure:
     base_story_stiffness, base_story_damping : float
         ``k`` [N/m] and ``c`` [N s/m] of the story between the base and the first DOF; the
         base shear is ``k u_1 + c u_1'``.
+    story_stiffnesses : tuple of float
+        Initial stiffness of each story of the part [N/m], its base story first.
+    yielding : tuple of BoucWen or None
+        Per story of the part, its Bouc-Wen parameters (:mod:`sstt_mj.structure.bouc_wen`)
+        or None (elastic); empty: every story elastic.
     """
 
     name: str
@@ -99,6 +105,13 @@ class LinearSubstructure:
     K: np.ndarray
     base_story_stiffness: float
     base_story_damping: float
+    story_stiffnesses: tuple[float, ...] = ()
+    yielding: tuple = ()
+
+    @property
+    def is_yielding(self) -> bool:
+        """A story of the part is a Bouc-Wen story (the nonlinear Newmark path)."""
+        return any(p is not None for p in self.yielding)
 
     @property
     def ndof(self) -> int:
@@ -150,6 +163,10 @@ class ShearBuilding:
         Stiffness of story ``j`` [N/m] (between floors ``j-1`` and ``j``), ``n`` values.
     story_dampings : tuple of float, optional
         Dashpot of story ``j`` [N s/m], ``n`` values (>= 0); needs ``damping_model="story"``.
+    yielding : tuple of BoucWen or None, optional
+        Per story, its Bouc-Wen parameters (:class:`~sstt_mj.structure.bouc_wen.BoucWen`:
+        yield drift, post-yield ratio, exponent, beta; its initial stiffness is the story's
+        stiffness) or None for an elastic story; ``n`` values, or empty (all elastic).
     """
 
     floors: int = paper.FLOORS
@@ -160,6 +177,7 @@ class ShearBuilding:
     floor_masses: tuple[float, ...] = ()
     story_stiffnesses: tuple[float, ...] = ()
     story_dampings: tuple[float, ...] = ()
+    yielding: tuple = ()
 
     def __post_init__(self) -> None:
         if int(self.floors) != self.floors or self.floors < 2:
@@ -182,17 +200,32 @@ class ShearBuilding:
         if self.story_dampings and self.damping_model != "story":
             raise ValueError("story_dampings are story dashpots: they need "
                              f"damping_model='story', got {self.damping_model!r}")
+        if len(self.yielding):
+            yielding = tuple(self.yielding)
+            if len(yielding) != n:
+                raise ValueError(f"yielding: needs one entry per story ({n}), "
+                                 f"got {len(yielding)}")
+            for j, p in enumerate(yielding):
+                if p is not None and not isinstance(p, BoucWen):
+                    raise ValueError(f"yielding[{j}]: must be a BoucWen or None, got {p!r}")
+            object.__setattr__(self, "yielding",
+                               yielding if any(p is not None for p in yielding) else ())
 
     @classmethod
     def from_lists(cls, floor_masses, story_stiffnesses, story_dampings=(),
                    damping_ratio: float = paper.DAMPING_RATIO,
-                   damping_model: str = "story") -> "ShearBuilding":
+                   damping_model: str = "story", yielding=()) -> "ShearBuilding":
         """A building floor by floor: masses [kg], story stiffnesses [N/m] and, optionally,
-        story dashpots [N s/m] (else ``damping_ratio`` in the ``damping_model``)."""
+        story dashpots [N s/m] (else ``damping_ratio`` in the ``damping_model``) and
+        yielding stories (``BoucWen`` or None per story)."""
         return cls(floors=len(floor_masses), damping_ratio=damping_ratio,
                    damping_model=damping_model, floor_masses=tuple(floor_masses),
                    story_stiffnesses=tuple(story_stiffnesses),
-                   story_dampings=tuple(story_dampings))
+                   story_dampings=tuple(story_dampings), yielding=tuple(yielding))
+
+    def story_yielding(self, j: int):
+        """Story ``j``'s (1-based) Bouc-Wen parameters, or None (elastic)."""
+        return self.yielding[j - 1] if self.yielding else None
 
     # ---- properties of the whole building -------------------------------------------
     @property
@@ -316,6 +349,11 @@ class ShearBuilding:
                     + " N s/m")
         else:
             damp = f"{self.damping_ratio * 100:g} % {self.damping_model} damping"
+        if self.yielding:
+            damp += "; Bouc-Wen stories " + ", ".join(
+                f"{j + 1} (yield drift {p.yield_drift * 1e3:.4g} mm, alpha "
+                f"{p.post_yield_ratio:g}, n {p.n:g})"
+                for j, p in enumerate(self.yielding) if p is not None)
         if self.uniform or (np.all(m == m[0]) and np.all(k == k[0])):
             return (f"{self.floors}-floor shear building ({m[0]:g} kg floors, stories "
                     f"{k[0]:.4g} N/m, first mode {f[0]:.4g} Hz, {damp})")
@@ -328,7 +366,8 @@ class ShearBuilding:
     def entire(self) -> LinearSubstructure:
         M, C, K = self.matrices()
         return LinearSubstructure("entire", tuple(range(1, self.floors + 1)), M, C, K,
-                                  float(self.stiffnesses[0]), float(self.dashpots[0]))
+                                  float(self.stiffnesses[0]), float(self.dashpots[0]),
+                                  tuple(self.stiffnesses.tolist()), tuple(self.yielding))
 
     def split(self, at_floor: int) -> tuple[LinearSubstructure, LinearSubstructure]:
         """Experimental floors ``1..i`` and computational floors ``i+1..n``.
@@ -349,8 +388,10 @@ class ShearBuilding:
         for name, fl in (("experimental", exp_floors), ("computational", comp_floors)):
             M, C, K = self._matrices(fl)
             base = fl[0] - 1
+            yielding = tuple(self.yielding[f - 1] for f in fl) if self.yielding else ()
             parts.append(LinearSubstructure(name, tuple(int(f) for f in fl), M, C, K,
-                                            float(k[base]), float(c[base])))
+                                            float(k[base]), float(c[base]),
+                                            tuple(k[fl - 1].tolist()), yielding))
         return parts[0], parts[1]
 
 
