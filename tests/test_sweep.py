@@ -186,3 +186,36 @@ def test_a_point_on_a_real_record(ground_motions_dir):
     row = run_point(cfg.to_dict())
     assert row["status"] == "ok", row["error"]
     assert "TCU068" in row["motion_name"] and row["scale_factor"] > 0
+
+
+def test_old_and_new_names_of_moved_keys_sweep_the_same_points(tmp_path):
+    old = load_spec(write(tmp_path / "old.toml", SMALL))
+    new = load_spec(write(tmp_path / "new.toml", SMALL.replace(
+        "interface.added_delay_s", "actuator.added_delay_s")))
+    assert [p.point_id for p in old.points] == [p.point_id for p in new.points]
+    assert new.swept == ["cms.mass_kg", "actuator.added_delay_s"]
+    assert old.points[1].config["actuator"]["added_delay_s"] == 0.005
+    assert "added_delay_s" not in old.points[1].config["interface"]
+    friction = load_spec(write(tmp_path / "f.toml", '[base]\nrig = { kind = "mujoco" }\n'
+                               '[grid]\n"rig.piston_friction_n" = [0.0, 5.0]\n'
+                               '"cms.force_capacity_n" = [2.0e4]\n'))
+    assert [p.config["actuator"]["seal_friction_n"] for p in friction.points] == [0.0, 5.0]
+    assert friction.points[0].config["actuator"]["force_capacity_n"] == 2.0e4
+
+
+def test_a_hydraulic_parameter_is_swept_and_checked_against_its_bounds(tmp_path):
+    base = '[base]\nrig = { kind = "mujoco" }\nactuator = { model = "hydraulic" }\n'
+    spec = load_spec(write(tmp_path / "h.toml", base +
+                           '[grid]\n"actuator.hydraulic.bulk_modulus_pa" = [0.5e9, 1.2e9]\n'))
+    assert [p.config["actuator"]["hydraulic"] for p in spec.points] == [
+        {"bulk_modulus_pa": 0.5e9}, {"bulk_modulus_pa": 1.2e9}]
+    assert RunConfig.from_dict(spec.points[0].config).actuator.hydraulic == (
+        ("bulk_modulus_pa", 0.5e9),)
+    from sstt_mj.sweep.runner import SweepError
+    from sstt_mj.config import ConfigError
+
+    with pytest.raises(SweepError, match="unknown hydraulic parameter"):
+        load_spec(write(tmp_path / "u.toml", base + '[grid]\n"actuator.hydraulic.oil" = [1.0]\n'))
+    with pytest.raises(ConfigError, match=r"actuator\.hydraulic\.bulk_modulus_pa.*1\.7e\+09"):
+        load_spec(write(tmp_path / "b.toml", base +
+                        '[grid]\n"actuator.hydraulic.bulk_modulus_pa" = [5e9]\n'))
