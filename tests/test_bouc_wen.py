@@ -219,3 +219,18 @@ def test_configuration_is_validated_naming_key_and_index():
         ShearBuilding(yielding=(None, 0.01) + (None,) * 4)
     with pytest.raises(ValueError, match="BoucWen.n"):
         BoucWen(0.01, n=0.5)
+
+
+def test_linear_building_keeps_the_one_product_step_and_config_round_trips(tmp_path):
+    """No yielding story: the plain linear Newmark (the paper case's path, pinned bit for
+    bit by test_paper_case_numbers.py). The yielding keys survive config.toml."""
+    from sstt_mj.structure.bouc_wen import newmark_for
+    from sstt_mj.structure.newmark import Newmark
+
+    for b in (ShearBuilding(), ShearBuilding(yielding=(None,) * 6)):
+        assert b.yielding == ()
+        assert type(newmark_for(b.entire(), b.entire().influence, 1e-3)) is Newmark
+    cfg = RunConfig().replace(structure={"yield_drift_m": [0.003, 0, 0, 0, 0, 0],
+                                         "bouc_wen_n": [2.0] * 6})
+    back = RunConfig.load(cfg.save(tmp_path / "config.toml"))
+    assert back == cfg and back.structure.yielding()[0] == BoucWen(0.003, 0.1, 2.0, 0.5)
