@@ -62,6 +62,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sstt_mj.structure.newmark import checked_arguments
+
 
 class BoucWenConvergenceError(ValueError):
     """Newton's iterations on the yielding stories did not converge within a step.
@@ -220,14 +222,8 @@ class HystereticNewmark:
     def __init__(self, M, C, k0, yielding, loads, dt: float, gamma: float = 0.5,
                  beta: float = 1 / 6, story_numbers=None):
         M, C = np.asarray(M, dtype=float), np.asarray(C, dtype=float)
-        loads = np.asarray(loads, dtype=float)
-        if loads.ndim == 1:
-            loads = loads[:, None]
+        loads = checked_arguments(loads, dt, gamma, beta, beta_positive=True)
         nd = M.shape[0]
-        if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be finite and > 0, got {dt!r}")
-        if gamma < 0.5 or beta <= 0:
-            raise ValueError(f"need gamma >= 1/2 and beta > 0, got {gamma}, {beta}")
         k0 = np.asarray(k0, dtype=float)
         self.dt, self.gamma, self.beta, self.ndof = float(dt), float(gamma), float(beta), nd
         self.story_numbers = (tuple(story_numbers) if story_numbers is not None

@@ -29,6 +29,21 @@ def stability_limit(gamma: float, beta: float) -> float:
     return 1.0 / np.sqrt(d)
 
 
+def checked_arguments(loads, dt: float, gamma: float, beta: float,
+                      beta_positive: bool = False) -> np.ndarray:
+    """The load matrix as a 2-D float array, after checking the step and the parameters
+    (``beta_positive``: an iterated, implicit step needs ``beta > 0``)."""
+    loads = np.asarray(loads, dtype=float)
+    if loads.ndim == 1:
+        loads = loads[:, None]
+    if not (np.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be finite and > 0, got {dt!r}")
+    if gamma < 0.5 or beta < 0 or (beta_positive and beta == 0):
+        raise ValueError(f"need gamma >= 1/2 and beta {'>' if beta_positive else '>='} 0, "
+                         f"got {gamma}, {beta}")
+    return loads
+
+
 class Newmark:
     """Step-by-step Newmark integrator for a linear system with a few scalar inputs.
 
@@ -47,14 +62,8 @@ class Newmark:
 
     def __init__(self, M, C, K, loads, dt: float, gamma: float = 0.5, beta: float = 1 / 6):
         M, C, K = (np.asarray(X, dtype=float) for X in (M, C, K))
-        loads = np.asarray(loads, dtype=float)
-        if loads.ndim == 1:
-            loads = loads[:, None]
+        loads = checked_arguments(loads, dt, gamma, beta)
         nd = M.shape[0]
-        if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be finite and > 0, got {dt!r}")
-        if gamma < 0.5 or beta < 0:
-            raise ValueError(f"need gamma >= 1/2 and beta >= 0, got {gamma}, {beta}")
         self.dt, self.gamma, self.beta, self.ndof = float(dt), float(gamma), float(beta), nd
         self.M, self.C, self.K, self.loads = M, C, K, loads
         Meff_inv = np.linalg.inv(M + gamma * dt * C + beta * dt**2 * K)
