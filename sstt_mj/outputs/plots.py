@@ -88,13 +88,48 @@ def ground_motion(result, path: Path) -> Path:
     return _save(fig, path)
 
 
+def hysteresis(result, path: Path, loops=None) -> Path | None:
+    """Force-drift loop of every yielding story (one panel each): the substructured test
+    and the entire structure, spring force [kN] against drift [mm], with the peak
+    ductility and the hysteretic energy of ``summary["yielding"]`` in the title. The loops
+    are recomputed from the histories (:func:`sstt_mj.outputs.hysteresis.story_loops`).
+    Returns None (and writes nothing) when no story yields."""
+    from sstt_mj.outputs.hysteresis import story_loops
+
+    H, E = result.histories, result.entire
+    loops = story_loops(result.config, H.u, E.u) if loops is None else loops
+    y = result.summary.get("yielding")
+    if not loops or not y:
+        return None
+    fig, axes = plt.subplots(1, len(loops), figsize=(5.5 * len(loops), 4.5), squeeze=False)
+    for ax, loop in zip(axes[0], loops):
+        k = y["stories"].index(loop["story"])
+        for label, key, style in (("entire structure", "entire", {"lw": 1.3, "color": "0.2"}),
+                                  ("substructured test", "test",
+                                   {"lw": 1.0, "ls": "--", "color": "C1"})):
+            ax.plot(loop[key]["drift"] * 1e3, loop[key]["force"] / 1e3, label=label, **style)
+        ax.set_xlabel(f"story {loop['story']} drift [mm]")
+        ax.set_ylabel(f"story {loop['story']} restoring force [kN]")
+        ax.set_title(f"story {loop['story']}: peak ductility {y['peak_ductility'][k]:.2f} "
+                     f"(entire {y['entire_peak_ductility'][k]:.2f})\ndissipated energy "
+                     f"{y['hysteretic_energy_j'][k]:.4g} J (entire "
+                     f"{y['entire_hysteretic_energy_j'][k]:.4g} J)", fontsize=10)
+        ax.axhline(0, color="0.7", lw=0.5)
+        ax.axvline(0, color="0.7", lw=0.5)
+        ax.legend(loc="upper left", fontsize=9)
+    return _save(fig, path)
+
+
 def all_figures(result, folder: Path) -> list[Path]:
-    """The four figures of a run folder."""
+    """The figures of a run folder: four, and ``hysteresis.png`` when a story yields."""
     folder = Path(folder)
-    return [interface_force(result, folder / "interface_force.png"),
-            top_floor(result, folder / "top_floor.png"),
-            stroke(result, folder / "stroke.png"),
-            ground_motion(result, folder / "ground_motion.png")]
+    out = [interface_force(result, folder / "interface_force.png"),
+           top_floor(result, folder / "top_floor.png"),
+           stroke(result, folder / "stroke.png"),
+           ground_motion(result, folder / "ground_motion.png")]
+    loop = hysteresis(result, folder / "hysteresis.png")
+    return out + ([loop] if loop is not None else [])
 
 
-__all__ = ["all_figures", "interface_force", "top_floor", "stroke", "ground_motion"]
+__all__ = ["all_figures", "ground_motion", "hysteresis", "interface_force", "stroke",
+           "top_floor"]

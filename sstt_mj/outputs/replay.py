@@ -16,6 +16,14 @@ What the recording holds (entity paths):
     force; top-floor displacement, velocity and absolute acceleration of the entire and the
     substructured structure; the stroke with its +-limits; table and ground acceleration;
     the three compatibility errors (difference time histories).
+``/hysteresis/story<j>/drift_mm/*``, ``/hysteresis/story<j>/force_kn/*``
+    Only for a yielding story ``j``: its drift [mm] and its spring force [kN] over time,
+    ``entire`` and ``substructured`` (the force recomputed along the drift with the story's
+    Bouc-Wen law: :mod:`sstt_mj.outputs.hysteresis`).
+``/hysteresis_loop/story<j>/{entire,substructured}``
+    The same loops as static 2-D line strips (a Spatial2DView), in yield units: x the
+    ductility ``drift / x_y``, y the force ``-R / F_y`` (negated: the 2-D view's y axis
+    points down, so positive force is drawn up).
 ``/info``
     A text document with the configuration, the magnification and the summary.
 
@@ -119,8 +127,12 @@ def _log(rr, rrb, path: Path, cfg, h: dict, summary: dict, geo: dict, magnificat
     i = cfg.structure.split_floor
     table_x = integrate_from_rest(h["table_accel"], cfg.integration.dt_s)[1]
     u = h["u"]
+    from sstt_mj.outputs.hysteresis import story_loops
+
+    loops = story_loops(cfg, u, h["entire_u"])
     rec = rr.RecordingStream("sstt_mj")
-    blueprint = _blueprint(rrb, magnification, float(t[-1]))
+    blueprint = _blueprint(rrb, magnification, float(t[-1]),
+                           [loop["story"] for loop in loops])
     rec.save(str(path), default_blueprint=blueprint)
     idx = [rr.TimeColumn(TIMELINE, duration=ts)]
 
@@ -189,6 +201,17 @@ def _log(rr, rrb, path: Path, cfg, h: dict, summary: dict, geo: dict, magnificat
             h["computational_base_accel"] - h["separation_accel"],
         "/compatibility/interface_force_error": h["achieved_force"] - h["base_shear"],
     }
+    for loop in loops:
+        j = loop["story"]
+        for key, name in (("entire", "entire"), ("test", "substructured")):
+            series[f"/hysteresis/story{j}/drift_mm/{name}"] = loop[key]["drift"] * 1e3
+            series[f"/hysteresis/story{j}/force_kn/{name}"] = loop[key]["force"] / 1e3
+            strip = np.column_stack([loop[key]["drift"] / loop["yield_drift_m"],
+                                     -loop[key]["force"] / loop["yield_force_n"]])
+            color, width = _STYLE[name]
+            rec.log(f"/hysteresis_loop/story{j}/{name}",
+                    rr.LineStrips2D([strip], colors=[color], radii=[-width],
+                                    labels=[f"story {j} {name}"]), static=True)
     for ent, values in series.items():
         style = _STYLE.get(ent.rsplit("/", 1)[-1])
         if style is not None:
@@ -208,7 +231,7 @@ _STYLE = {  # series name -> (colour, line width)
     "ground_accel": ([40, 40, 40], 1.5), "table_accel": ([230, 120, 20], 1.2),
 }
 
-def _blueprint(rrb, magnification, duration_s):
+def _blueprint(rrb, magnification, duration_s, yielding_stories=()):
     everything = rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.infinite(),
                                       end=rrb.TimeRangeBoundary.infinite())
     whole_run = rrb.TimeRange(start=rrb.TimeRangeBoundary.absolute(seconds=0.0),
@@ -218,6 +241,15 @@ def _blueprint(rrb, magnification, duration_s):
         return rrb.TimeSeriesView(origin=origin, name=name, time_ranges=[everything],
                                   axis_x=rrb.archetypes.TimeAxis(view_range=whole_run))
 
+    columns = []
+    if yielding_stories:
+        views = []
+        for j in yielding_stories:
+            views += [series(f"/hysteresis/story{j}/drift_mm", f"story {j} drift [mm]"),
+                      series(f"/hysteresis/story{j}/force_kn", f"story {j} force [kN]"),
+                      rrb.Spatial2DView(origin=f"/hysteresis_loop/story{j}",
+                                        name=f"story {j} loop (force/F_y up vs drift/x_y)")]
+        columns = [rrb.Vertical(*views)]
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
@@ -233,7 +265,8 @@ def _blueprint(rrb, magnification, duration_s):
                 series("/stroke", "stroke [mm]"),
                 series("/table", "table vs ground [m/s2]"),
                 series("/compatibility", "compatibility errors")),
-            column_shares=[3, 2, 2]),
+            *columns,
+            column_shares=[3, 2, 2] + [2] * len(columns)),
         collapse_panels=True)
 
 

@@ -13,7 +13,9 @@ COMPATIBILITY_WARN_PERCENT = 5.0
 FIGURES = (("top_floor.png", "Top floor: entire vs substructured (like the paper's Fig. 6)"),
            ("interface_force.png", "Interface force: desired base shear vs achieved"),
            ("stroke.png", "Controlled-mass stroke against the actuator's limits"),
-           ("ground_motion.png", "Ground motion and what it demands of the table"))
+           ("ground_motion.png", "Ground motion and what it demands of the table"),
+           ("hysteresis.png", ("Force-drift loops of the yielding stories (spring force "
+                               "recomputed with each story's Bouc-Wen law)")))
 
 
 def warnings(cfg, summary: dict) -> list[str]:

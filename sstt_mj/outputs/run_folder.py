@@ -10,7 +10,8 @@ A run folder holds (file names in :mod:`sstt_mj.outputs.files`)
 ``summary.json``
     The metrics (see :mod:`sstt_mj.metrics`) and what the motion demands of the table.
 ``*.png``
-    Interface force, top-floor responses (like the paper's Fig. 6), stroke, ground motion.
+    Interface force, top-floor responses (like the paper's Fig. 6), stroke, ground motion;
+    ``hysteresis.png`` (force-drift loop per yielding story) when a story yields.
 ``recording.rrd``
     The rerun replay (see :mod:`sstt_mj.outputs.replay`), unless switched off.
 ``report.md``
