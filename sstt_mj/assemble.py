@@ -149,8 +149,17 @@ def physics_rate_hz(cfg: RunConfig) -> float:
 
 
 def plant_model(cfg: RunConfig):
-    """The actuator's identified transfer function (valve command to force): Eqn 3.1."""
-    return plant_tf()
+    """The actuator's identified plant (valve command to force): ``actuator.plant_file``
+    (:func:`controllers.plant_file.load_plant`), or Eqn 3.1 when it is empty."""
+    path = cfg.actuator.plant_file
+    if not path:
+        return plant_tf()
+    from controllers.plant_file import PlantFileError, load_plant
+
+    try:
+        return load_plant(Path(path).expanduser())
+    except PlantFileError as exc:
+        raise ConfigError(f"actuator.plant_file: {exc}") from None
 
 
 def controller_model(cfg: RunConfig):

@@ -345,6 +345,12 @@ class ActuatorConfig:
     """"transfer-function": the identified Eqn 3.1 as a force source (the paper case);
     "hydraulic": the physical servo-hydraulic actuator (servo-valve, oil column, seals),
     which needs ``rig.kind = "mujoco"``."""
+    plant_file: str = ""
+    """The identified plant (valve command to force) of the transfer-function model, and
+    of the force loop that compensators and ``sstt design`` analyse: the ``plant_fit.json``
+    or ``plant_ss.json`` of ``sstt identify``, or a plain ``{"num": [...], "den": [...]}``
+    continuous transfer function (:func:`controllers.plant_file.load_plant`); empty for
+    Eqn 3.1 (:mod:`sstt_mj.paper_case`). Path resolved like ``motion.file``."""
     parameters_file: str = ""
     """JSON of hydraulic parameters (HydraulicParameters field names; missing fields and
     an empty path take the set fitted to Eqn 3.1)."""
@@ -392,6 +398,13 @@ class ActuatorConfig:
         if self.parameters_file:
             _check(Path(self.parameters_file).expanduser().is_file(),
                    f"{w}.parameters_file", f"{self.parameters_file}: file not found")
+        if self.plant_file:
+            from controllers.plant_file import PlantFileError, load_plant
+
+            try:
+                load_plant(self.plant_file)
+            except PlantFileError as exc:
+                raise ConfigError(f"{w}.plant_file: {exc}") from None
 
 
 def _check_actuator_against_rig(actuator: ActuatorConfig, rig: RigConfig) -> None:

@@ -1,4 +1,8 @@
-"""``sstt design``: the paper's force loop analysed beside the paper's claim (its Fig. 4)."""
+"""``sstt design``: the paper's force loop analysed beside the paper's claim (its Fig. 4).
+
+With ``--plant FILE`` (a plant file of :func:`controllers.plant_file.load_plant`) or
+``--config FILE`` (its ``actuator.plant_file``), the same controllers closed around that
+plant are analysed beside the paper's loops, each with its stability."""
 
 from __future__ import annotations
 
@@ -33,9 +37,36 @@ def add_design_parser(subparsers) -> argparse.ArgumentParser:
                                                "highest power first (overrides --reading)")
     p.add_argument("--discretization", choices=["tustin", "zoh"], default="tustin",
                    help="discretisation of the controller (plant is always ZOH)")
+    p.add_argument("--plant", type=Path, help="plant file (plant_fit.json or plant_ss.json "
+                   "of sstt identify, or {\"num\", \"den\"} JSON) analysed beside Eqn 3.1")
+    p.add_argument("--config", type=Path, help="run configuration TOML whose "
+                   "actuator.plant_file is analysed beside Eqn 3.1")
     p.add_argument("--out", type=Path, default=Path("design"), help="output folder")
     p.set_defaults(func=cmd_design)
     return p
+
+
+def _configured_plant(a):
+    """``(label, plant)`` of ``--plant`` or of ``--config``'s ``actuator.plant_file``; None
+    for neither (or a configuration without a plant file)."""
+    if a.plant is not None and a.config is not None:
+        raise UsageError("--plant and --config: give one of them")
+    if a.plant is not None:
+        from controllers.plant_file import PlantFileError, load_plant
+
+        try:
+            return f"plant {a.plant.name}", load_plant(a.plant)
+        except PlantFileError as exc:
+            raise UsageError(f"--plant: {exc}") from None
+    if a.config is not None:
+        from sstt_mj.assemble import plant_model
+        from sstt_mj.config import RunConfig
+
+        cfg = RunConfig.load(a.config)
+        if cfg.actuator.plant_file:
+            return f"plant {Path(cfg.actuator.plant_file).name}", plant_model(cfg)
+        print(f"{a.config}: no actuator.plant_file; the paper's plant (Eqn 3.1) only")
+    return None
 
 
 def cmd_design(a) -> int:
@@ -48,6 +79,10 @@ def cmd_design(a) -> int:
     else:
         readings = tuple(paper.READINGS) if a.reading == "both" else (a.reading,)
         cases = [(r, P, paper.controller_tf(r)) for r in readings]
+    other = _configured_plant(a)
+    if other is not None:
+        label, plant = other
+        cases += [(f"{name}, {label}", plant, ctrl) for name, _, ctrl in cases]
     try:
         reports = [design_report(plant, ctrl, rate, a.discretization, name)
                    for name, plant, ctrl in cases]
