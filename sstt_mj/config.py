@@ -350,7 +350,10 @@ class ActuatorConfig:
     of the force loop that compensators and ``sstt design`` analyse: the ``plant_fit.json``
     or ``plant_ss.json`` of ``sstt identify``, or a plain ``{"num": [...], "den": [...]}``
     continuous transfer function (:func:`controllers.plant_file.load_plant`); empty for
-    Eqn 3.1 (:mod:`sstt_mj.paper_case`). Path resolved like ``motion.file``."""
+    Eqn 3.1 (:mod:`sstt_mj.paper_case`). Path resolved like ``motion.file``. With
+    ``model = "hydraulic"`` it is only the plant the compensators and ``sstt design`` work
+    on; the hydraulic model's own parameters come from ``parameters_file`` (fit them to the
+    same file with ``sstt fit-actuator --plant FILE``)."""
     parameters_file: str = ""
     """JSON of hydraulic parameters (HydraulicParameters field names; missing fields and
     an empty path take the set fitted to Eqn 3.1)."""
