@@ -162,7 +162,8 @@ def load_plant(path):
     for key in ("num", "den"):
         if key not in data:
             raise PlantFileError(
-                f"{path}: missing key '{key}': expected a transfer function {{\"num\": [...], "
-                "\"den\": [...]}} (the plant_fit.json of sstt identify) or a state space "
+                f"{path}: no transfer function (missing key '{key}'): expected "
+                "{\"num\": [...], \"den\": [...]} (the plant_fit.json of sstt identify) or a "
+                "state space "
                 "{\"A\", \"B\", \"C\", \"D\", \"rate_hz\"} (its plant_ss.json)")
     return _transfer_function(path, data)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from controllers.plant_file import PlantFileError, load_plant
 from sstt_mj import paper_case as paper
 from sstt_mj.cli._options import UsageError
 
@@ -48,8 +49,8 @@ def cmd_fit_actuator(a) -> int:
         target, name = paper.plant_tf(), "Eqn 3.1"
     else:
         try:
-            target = hf.load_target(a.plant)
-        except hf.PlantFileError as exc:
+            target = load_plant(a.plant)
+        except PlantFileError as exc:
             raise UsageError(f"--plant {exc}") from None
         name = str(a.plant)
     base = HydraulicParameters() if a.from_defaults else FITTED

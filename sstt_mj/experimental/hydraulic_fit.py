@@ -13,7 +13,7 @@ the viscous friction (the zero near 1.6 Hz); area, pressures, bulk modulus, stro
 valve's rated flow stay at their documented assumptions.
 
 The user's command is ``sstt fit-actuator`` (:mod:`sstt_mj.cli.actuator`): Eqn 3.1 or
-the ``plant_fit.json`` of ``sstt identify`` (:func:`load_target`), the report
+the ``plant_fit.json`` of ``sstt identify`` (:func:`controllers.plant_file.load_plant`), the report
 (:func:`report_lines`) and the parameter file (:func:`write_parameters`) that
 ``[actuator] parameters_file`` reads. This module's own command line regenerates the
 stored default set of ``hydraulic.py``::
@@ -165,45 +165,6 @@ def meaning(params: HydraulicParameters, mass: float = CMS_MASS_KG) -> list[str]
         f"gain {-dc:.3f} N per command unit; damping ratio {zeta_b:.4f} of the oil column "
         "from it",
     ]
-
-
-class PlantFileError(ValueError):
-    """A ``plant_fit.json`` that is missing or holds no usable transfer function."""
-
-
-def load_target(path):
-    """The transfer function (python-control) of a ``plant_fit.json`` written by
-    ``sstt identify`` (``num`` and ``den``, highest power first, valve command to force);
-    :class:`PlantFileError` naming the file for a missing or malformed one."""
-    import control as ct
-
-    path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise PlantFileError(f"{path}: file not found") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise PlantFileError(f"{path}: not valid JSON ({exc})") from None
-    if not isinstance(data, dict) or "num" not in data or "den" not in data:
-        raise PlantFileError(f"{path}: no transfer function: expected the 'num' and 'den' "
-                             "lists of a plant_fit.json written by sstt identify")
-    coeffs = {}
-    for key in ("num", "den"):
-        c = data[key]
-        if (not isinstance(c, list) or not c or not all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-                for v in c)):
-            raise PlantFileError(f"{path}: '{key}' must be a non-empty list of finite "
-                                 f"numbers, got {c!r}")
-        coeffs[key] = [float(v) for v in c]
-    num, den = coeffs["num"], coeffs["den"]
-    if den[0] == 0.0 or not any(num):
-        raise PlantFileError(f"{path}: the leading 'den' coefficient and 'num' must not be "
-                             "zero")
-    if len(num) > len(den):
-        raise PlantFileError(f"{path}: improper transfer function ({len(num) - 1} zeros, "
-                             f"{len(den) - 1} poles)")
-    return ct.tf(num, den)
 
 
 def report_lines(res: FitResult, target_name: str = "Eqn 3.1") -> list[str]:
