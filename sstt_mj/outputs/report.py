@@ -45,6 +45,14 @@ def warnings(cfg, summary: dict) -> list[str]:
                    f"on {ctrl['force_clamped_samples']} samples.")
     if ctrl.get("saturated_samples"):
         out.append(f"The valve command saturated on {ctrl['saturated_samples']} samples.")
+    act = summary.get("actuator", {})
+    for key, what in (("spool_saturated_samples", "the servo-valve spool sat at its travel"),
+                      ("out_of_stroke_samples", "the piston was outside the cylinder")):
+        if act.get(key):
+            out.append(f"The hydraulic actuator: {what} on {act[key]} samples.")
+    if act.get("model") == "HydraulicActuator" and act.get("clamped_samples"):
+        out.append(f"The hydraulic actuator: a chamber pressure was clipped to its physical "
+                   f"range on {act['clamped_samples']} samples.")
     for name, value in summary["compatibility_percent"].items():
         if value is not None and value > COMPATIBILITY_WARN_PERCENT:
             out.append(f"Compatibility error '{name.replace('_', ' ')}' is {value:.2f} % "
