@@ -21,6 +21,7 @@ from controllers.compensators import KINDS as COMPENSATORS
 from sstt_mj import paper_case as paper
 from sstt_mj.experimental.rig_options import MuJoCoRigOptions
 from sstt_mj.structure.building import DAMPING_MODELS
+from sstt_mj.outputs import files as _files
 
 
 class ConfigError(ValueError):
@@ -483,7 +484,7 @@ class RunConfig:
 
     def save(self, path) -> Path:
         path = Path(path)
-        path.write_text(self.to_toml())
+        _files.write_text(path, self.to_toml())
         return path
 
     @classmethod

@@ -17,6 +17,7 @@ import numpy as np
 
 from sstt_mj import paper_case as paper
 from sstt_mj.cli._options import add_deprecated
+from sstt_mj.outputs import files as _files
 
 PLANTS = ("actuator", "mujoco")
 
@@ -120,9 +121,9 @@ def write_outputs(result: dict, out) -> dict[str, Path]:
             "lead_samples": result["lead_samples"], "stable": result["stable"],
             "errors_vs_eqn31": {str(k): v for k, v in result["errors_vs_reference"].items()},
             "fit_vs_frf": result["fit_vs_frf"]}
-    paths["json"].write_text(json.dumps(data, indent=1))
-    paths["txt"].write_text(
-        "# identified plant: valve command [V] -> force [N], coefficients highest power "
+    _files.write_text(paths["json"], json.dumps(data, indent=1))
+    _files.write_text(
+        paths["txt"], "# identified plant: valve command [V] -> force [N], coefficients highest power "
         "first\n# (H1 FRF + Sanathanan-Koerner fit; cf. paper Eqn 3.1)\n"
         f"num = {', '.join(f'{c:.10g}' for c in num)}\n"
         f"den = {', '.join(f'{c:.10g}' for c in den)}\n")
@@ -157,6 +158,7 @@ def _figure(result: dict, path: Path) -> Path:
     ag.set_title("valve command to force: white-noise FRF and rational fit")
     ag.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    with _files.atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120)
     plt.close(fig)
     return path

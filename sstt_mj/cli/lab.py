@@ -8,6 +8,7 @@ from pathlib import Path
 
 from sstt_mj import paper_case as paper
 from sstt_mj.config import RunConfig
+from sstt_mj.outputs import files as _files
 
 
 def register(subparsers) -> None:
@@ -78,7 +79,7 @@ def cmd_rig_frf(a) -> int:
     out.mkdir(parents=True, exist_ok=True)
     png = figure(result, out / "rig_frf.png")
     js = out / "rig_frf.json"
-    js.write_text(json.dumps({k: result[k] for k in ("duration_s", "rms_n", "band_hz",
+    _files.write_text(js, json.dumps({k: result[k] for k in ("duration_s", "rms_n", "band_hz",
                                                      "segment_s", "rate_hz", "peak_stroke_m",
                                                      "mujoco_warnings")}
                              | {"errors": {str(k): v for k, v in result["errors"].items()}},

@@ -58,6 +58,7 @@ from pathlib import Path
 import numpy as np
 
 from sstt_mj.paper_case import CMS_MASS_KG, FORCE_CAPACITY_N, STROKE_LIMIT_M
+from sstt_mj.outputs import files as _files
 
 PSI = 6894.757
 """One pound per square inch [Pa]."""
@@ -241,7 +242,7 @@ class HydraulicParameters:
 
     def save(self, path) -> Path:
         path = Path(path)
-        path.write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+        _files.write_text(path, json.dumps(self.to_dict(), indent=2) + "\n")
         return path
 
     @classmethod

@@ -39,6 +39,7 @@ from scipy.optimize import least_squares
 from sstt_mj.experimental.hydraulic import (FITTED, PARAMETER_BOUNDS, HydraulicParameters,
                                            linearized)
 from sstt_mj.paper_case import CMS_MASS_KG, plant_tf
+from sstt_mj.outputs import files as _files
 
 BOUNDS = {name: PARAMETER_BOUNDS[name][:2] for name in (
     "valve_frequency_hz", "valve_damping_ratio", "valve_gain_per_command", "dead_volume_m3",
@@ -195,7 +196,7 @@ def write_parameters(res: FitResult, path, target_name: str = "Eqn 3.1") -> Path
     path.parent.mkdir(parents=True, exist_ok=True)
     data = {"target": target_name, **res.to_dict(),
             "meaning": meaning(res.params, res.mass_kg)}
-    path.write_text(json.dumps(data, indent=2) + "\n")
+    _files.write_text(path, json.dumps(data, indent=2) + "\n")
     return path
 
 
@@ -209,7 +210,7 @@ def write_fitted(params: HydraulicParameters, path=None) -> Path:
     new, count = re.subn(r"# <fitted>.*?# </fitted>", block, text, flags=re.S)
     if count != 1:
         raise RuntimeError(f"{path}: no single <fitted> block")
-    path.write_text(new)
+    _files.write_text(path, new)
     return path
 
 

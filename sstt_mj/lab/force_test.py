@@ -39,6 +39,7 @@ from sstt_mj.assemble import (build_loop, building_from, controller_model, physi
                               plant_model)
 from sstt_mj.config import RunConfig
 from sstt_mj.coupling.force_loop import ForceLoop
+from sstt_mj.outputs import files as _files
 
 
 # ---- analysis ---------------------------------------------------------------------------------
@@ -231,7 +232,8 @@ def figure(result: dict, path) -> Path:
         ax.grid(alpha=0.3)
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, dpi=120)
+    with _files.atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120)
     plt.close(fig)
     return path
 
@@ -263,5 +265,5 @@ def write_outputs(result: dict, out) -> dict:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"png": figure(result, out / "force_test.png"), "json": out / "force_test.json"}
-    paths["json"].write_text(json.dumps(result["summary"], indent=1))
+    _files.write_text(paths["json"], json.dumps(result["summary"], indent=1))
     return paths

@@ -30,6 +30,7 @@ from controllers.identification import empirical_frf
 from sstt_mj.assemble import build_loop, building_from, controller_model, plant_model
 from sstt_mj.config import RunConfig
 from sstt_mj.coupling.force_loop import ForceLoop
+from sstt_mj.outputs import files as _files
 
 REPORT_FREQUENCIES_HZ = (0.5, 1.0, 2.5, 5.0, 10.0, 20.0, 30.0)
 
@@ -153,6 +154,7 @@ def figure(result: dict, path) -> Path:
         ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, dpi=120)
+    with _files.atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120)
     plt.close(fig)
     return path

@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from sstt_mj.outputs import files as _files
+
 LABELS = {
     "top_rms_disp_pct": "top-floor displacement RMS error [%]",
     "top_rms_vel_pct": "top-floor velocity RMS error [%]",
@@ -121,7 +123,8 @@ def _draw(cells: dict, x: str, y: str, label: str, title: str, path: Path) -> Pa
         Patch(fill=False, edgecolor="none", label="F sat.: force capacity reached")],
         loc="upper center", bbox_to_anchor=(0.5, -0.12 - 0.5 / (ny + 2)), ncol=3, fontsize=8,
         frameon=False)
-    fig.savefig(path, dpi=120)
+    with _files.atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120)
     plt.close(fig)
     return path
 

@@ -45,6 +45,7 @@ import pandas as pd
 import tomli_w
 
 from sstt_mj.config import ALIASES, ConfigError, RunConfig, canonical_key, read_toml
+from sstt_mj.outputs import files as _files
 
 SPEC_KEYS = ("base_config", "base", "grid", "points", "map")
 STATUSES = ("ok", "unstable", "error")
@@ -512,7 +513,7 @@ def run_sweep(spec_path, out=None, workers: int | None = None, backend: str = "l
     out = Path(out) if out else Path("runs") / f"sweep_{spec.path.stem}"
     parts = out / "parts"
     parts.mkdir(parents=True, exist_ok=True)
-    (out / "spec.toml").write_text(spec.to_toml())
+    _files.write_text(out / "spec.toml", spec.to_toml())
     workers = workers or os.cpu_count() or 1
     if scheduler:
         backend = "dask"
