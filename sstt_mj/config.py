@@ -271,6 +271,35 @@ class CmsConfig:
             _check(getattr(self, name) > 0, f"cms.{name}", "must be > 0")
 
 
+@dataclass(frozen=True)
+class TableConfig:
+    """The shake table's limits, against which ``sstt plan`` and every report set what the
+    test demands of it (:mod:`sstt_mj.plan`).
+
+    The defaults are **assumed**, not any particular table's: a small uniaxial
+    servo-hydraulic table of +-150 mm, 1 m/s, 2 g (bare table), a 50 kN drive and a 1 t
+    payload. Give your table's. The platen's moving mass is ``rig.table_mass_kg``.
+    """
+
+    stroke_m: float = 0.15
+    """Displacement the table can travel either side of centre [m]."""
+    velocity_m_s: float = 1.0
+    """Peak velocity [m/s]."""
+    acceleration_m_s2: float = 2.0 * 9.80665
+    """Peak acceleration [m/s^2]."""
+    force_n: float = 50.0e3
+    """Force of the table's drive [N]: against the platen's mass times its acceleration
+    plus the base shear of the specimen on it."""
+    payload_kg: float = 1000.0
+    """Mass the table may carry [kg]: against the experimental floors plus the controlled
+    mass."""
+
+    def validate(self) -> None:
+        for name in ("stroke_m", "velocity_m_s", "acceleration_m_s2", "force_n",
+                     "payload_kg"):
+            _check(getattr(self, name) > 0, f"table.{name}", "must be > 0")
+
+
 _RIG = MuJoCoRigOptions()
 """The MuJoCo rig's defaults: the ``[rig]`` section's defaults are these."""
 
@@ -461,6 +490,7 @@ class RunConfig:
     cms: CmsConfig = field(default_factory=CmsConfig)
     rig: RigConfig = field(default_factory=RigConfig)
     actuator: ActuatorConfig = field(default_factory=ActuatorConfig)
+    table: TableConfig = field(default_factory=TableConfig)
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -521,7 +551,8 @@ class RunConfig:
 _SECTIONS = {"structure": StructureConfig, "motion": MotionConfig,
              "integration": IntegrationConfig, "interface": InterfaceConfig,
              "compensator": CompensatorConfig,
-             "cms": CmsConfig, "rig": RigConfig, "actuator": ActuatorConfig}
+             "cms": CmsConfig, "rig": RigConfig, "actuator": ActuatorConfig,
+             "table": TableConfig}
 
 
 def _build(sec_cls, values: dict, where: str):
