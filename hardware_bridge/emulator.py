@@ -6,18 +6,31 @@ peer. Per STEP datagram it runs the step's 4 physics samples (the 4 kHz force lo
 answers with a SAMPLE; it is slaved to the host's 1 kHz clock and never runs ahead of real
 time (step ``n`` is not started before ``n - 1`` structural steps after the RESET).
 
-Sequencing (counted in ``counts``):
+What the target acts on (everything else is dropped and counted in ``counts``):
 
-* ``seq == last``: a duplicate (the host retransmitted, or the network doubled it): the
-  cached reply is sent again, the rig is not stepped again;
-* ``seq < last``: an old, reordered datagram: ignored;
-* ``seq > last + 1``: a gap (only possible in the host's safe-state ramp, which does not
-  wait for lost replies): stepped, counted.
+* only datagrams from the configured peer (others: ``foreign``, dropped before any byte
+  is parsed), well formed (the protocol's reasons) and, with a key, carrying a valid
+  HMAC-SHA256 tag (``auth``);
+* a STOP, or any message with the STOP or ESTOP flag, is acted on **whatever its sequence
+  number** (also one reusing the last number, or an old one): the valve command is ramped
+  to zero (STOP) or set to zero at once (ESTOP), and the target stops;
+* a RESET starts a session only when idle; while running it is refused
+  (``reset_refused``; the host's retransmitted RESET, same number before any step, is
+  answered from the cache); a RESET with a ``dt``, ``substeps`` other than the target's
+  or a table acceleration that is not finite or beyond the limit ends the session;
+* a STEP: ``seq == last``: a duplicate (the host retransmitted, or the network doubled
+  it): the cached reply is sent again, the rig is not stepped again (``duplicate``);
+  ``seq < last``: an old, reordered datagram: ignored (``old``); ``seq > last +``
+  :data:`SEQ_WINDOW`: refused, never adopted (``seq_jump``); ``last + 1 < seq <= last +
+  SEQ_WINDOW``: a gap (only possible in the host's safe-state ramp, which does not wait
+  for lost replies): stepped, counted (``gap``). A step the target's limits refuse
+  (reference, its rate, table targets; NaN anywhere) is not run: ramp to zero, stop.
 
-Watchdog: no valid datagram from the peer for ``watchdog_s`` while running -> the valve
-command is ramped to zero in real time, a STATUS (WATCHDOG | STOPPED) goes to the peer and
-the emulator stops. After any stop it lingers ``linger_s`` answering the peer with that
-STATUS, then exits. Every wait is bounded (``idle_timeout_s``, ``max_run_s``).
+Watchdog: no datagram *acted on* (a RESET accepted, a STEP run) for ``watchdog_s`` while
+running -> the valve command is ramped to zero in real time, a STATUS (WATCHDOG | STOPPED)
+goes to the peer and the emulator stops. Refused datagrams, duplicates and old ones do not
+feed it. After any stop it lingers ``linger_s`` answering the peer with that STATUS, then
+exits. Every wait is bounded (``idle_timeout_s``, ``max_run_s``).
 """
 
 from __future__ import annotations
@@ -26,10 +39,12 @@ import select
 import socket
 import time
 
-from .protocol import Cmd, MsgType, Receiver, Status, encode
+from .protocol import Cmd, MsgType, Receiver, Status, encode, finite
 from .target import TargetEngine
 
 EXIT_OK, EXIT_IDLE, EXIT_WATCHDOG, EXIT_ESTOP, EXIT_LIMIT, EXIT_TIME = 0, 5, 3, 4, 6, 7
+SEQ_WINDOW = 1000
+"""Largest step ahead of the last one acted on that the target accepts (1 s at 1 kHz)."""
 
 
 class RigEmulator:
@@ -51,16 +66,25 @@ class RigEmulator:
         Do not run ahead of real time.
     log : callable(str)
         Where messages go (stderr in the CLI).
+    key : bytes or None
+        Shared key: datagrams are accepted only with a valid HMAC-SHA256 tag, and replies
+        carry one (``protocol.read_key`` reads it from a file).
     """
 
     def __init__(self, engine: TargetEngine, peer, bind=("127.0.0.1", 0), dt: float = 1e-3,
                  watchdog_s: float = 0.1, linger_s: float = 1.0, idle_timeout_s: float = 30.0,
-                 max_run_s: float = 600.0, pace: bool = True, log=print):
+                 max_run_s: float = 600.0, pace: bool = True, log=print,
+                 key: bytes | None = None):
         self.engine, self.dt = engine, float(dt)
+        self.key = key
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(bind)
+        try:
+            self.sock.bind(bind)
+        except OSError:
+            self.sock.close()
+            raise
         self.address = self.sock.getsockname()
-        self.rx = Receiver(peer)
+        self.rx = Receiver(peer, key)
         self.counts = self.rx.counts
         self.watchdog_s, self.linger_s = float(watchdog_s), float(linger_s)
         self.idle_timeout_s, self.max_run_s = float(idle_timeout_s), float(max_run_s)
@@ -70,7 +94,7 @@ class RigEmulator:
     # ---- replies ----------------------------------------------------------------------------
     def _reply(self, mtype, ack: int, host_ns: int, sample) -> bytes:
         data = encode(mtype, self.steps, sample.payload(), ack=ack, host_ns=host_ns,
-                      target_ns=time.monotonic_ns(), flags=sample.status)
+                      target_ns=time.monotonic_ns(), flags=sample.status, key=self.key)
         self.sock.sendto(data, self.rx.peer)
         return data
 
@@ -124,40 +148,10 @@ class RigEmulator:
             msg = self.rx.accept(data, addr)
             if msg is None:
                 continue
-            if state == "running":
-                last_rx = time.monotonic()
             if state == "stopped":  # answer everything with the final status
                 self._reply(MsgType.STATUS, msg.seq, msg.host_ns, self._last[1])
                 continue
-            if msg.seq == last_seq and self._last is not None:
-                self.counts["duplicate"] += 1
-                self._reply(self._last[0], msg.seq, msg.host_ns, self._last[1])
-                continue
-            if msg.seq < last_seq:
-                self.counts["old"] += 1
-                continue
-            if msg.type == MsgType.RESET:
-                a_g0, dt, substeps = (msg.payload + (0.0, 0.0, 0.0))[:3]
-                if len(msg.payload) != 3 or abs(dt - self.dt) > 1e-12 \
-                        or int(substeps) != eng.substeps:
-                    self.counts["bad_reset"] += 1
-                    eng.estop("refused RESET")
-                    self._finish(f"refused RESET: host runs dt = {dt:g} s x {substeps:g} "
-                                 f"samples, this target {self.dt:g} s x {eng.substeps}",
-                                 EXIT_LIMIT, msg.seq, msg.host_ns)
-                    state, t_linger = "stopped", time.monotonic() + self.linger_s
-                    continue
-                self._last = (MsgType.SAMPLE, eng.reset(a_g0))
-                state, last_seq, last_ack = "running", msg.seq, msg.seq
-                t_reset = last_rx = time.monotonic()
-                self._reply(MsgType.SAMPLE, msg.seq, msg.host_ns, self._last[1])
-                continue
-            if state != "running":
-                self.counts["not_running"] += 1
-                continue
-            if msg.seq > last_seq + 1:
-                self.counts["gap"] += 1
-            last_seq, last_ack = msg.seq, msg.seq
+            # a stop acts whatever its sequence number
             if msg.flags & Cmd.ESTOP:
                 eng.estop("emergency stop from the host")
                 self._finish("emergency stop from the host: valve command zero, stopped",
@@ -170,9 +164,48 @@ class RigEmulator:
                              msg.seq, msg.host_ns)
                 state, t_linger = "stopped", time.monotonic() + self.linger_s
                 continue
-            if msg.type != MsgType.STEP or len(msg.payload) != 1 + eng.substeps:
+            if msg.type == MsgType.RESET:
+                if state == "running":
+                    if msg.seq == last_seq and self.steps == 0 and self._last is not None:
+                        self.counts["duplicate"] += 1  # the host's RESET, retransmitted
+                        self._reply(self._last[0], msg.seq, msg.host_ns, self._last[1])
+                    else:
+                        self.counts["reset_refused"] += 1
+                    continue
+                why = self._reset_problem(msg.payload)
+                if why:
+                    self.counts["bad_reset"] += 1
+                    eng.estop("refused RESET")
+                    self._finish(f"refused RESET: {why}", EXIT_LIMIT, msg.seq, msg.host_ns)
+                    state, t_linger = "stopped", time.monotonic() + self.linger_s
+                    continue
+                self._last = (MsgType.SAMPLE, eng.reset(msg.payload[0]))
+                state, last_seq, last_ack = "running", msg.seq, msg.seq
+                t_reset = last_rx = time.monotonic()
+                self._reply(MsgType.SAMPLE, msg.seq, msg.host_ns, self._last[1])
+                continue
+            if state != "running":
+                self.counts["not_running"] += 1
+                continue
+            if msg.type != MsgType.STEP:
+                self.counts["unexpected_type"] += 1
+                continue
+            if msg.seq == last_seq:
+                self.counts["duplicate"] += 1
+                self._reply(self._last[0], msg.seq, msg.host_ns, self._last[1])
+                continue
+            if msg.seq < last_seq:
+                self.counts["old"] += 1
+                continue
+            if msg.seq > last_seq + SEQ_WINDOW:
+                self.counts["seq_jump"] += 1
+                continue
+            if len(msg.payload) != 1 + eng.substeps:
                 self.counts["bad_step"] += 1
                 continue
+            if msg.seq > last_seq + 1:
+                self.counts["gap"] += 1
+            last_seq, last_ack, last_rx = msg.seq, msg.seq, time.monotonic()
             if self.pace:
                 t_due = t_reset + self.steps * self.dt
                 if t_due > time.monotonic():
@@ -185,6 +218,22 @@ class RigEmulator:
                 continue
             self._last = (MsgType.SAMPLE, sample)
             self._reply(MsgType.SAMPLE, msg.seq, msg.host_ns, sample)
+
+    def _reset_problem(self, payload) -> str | None:
+        """Why a RESET's payload ``[a_g0, dt, substeps]`` is refused, or ``None``."""
+        eng = self.engine
+        if len(payload) != 3:
+            return f"{len(payload)} values, a RESET carries 3 (a_g0, dt, substeps)"
+        a_g0, dt, substeps = payload
+        if not finite(payload):
+            return f"non-finite value in {list(payload)}"
+        if abs(dt - self.dt) > 1e-12 or substeps != eng.substeps:
+            return (f"host runs dt = {dt:g} s x {substeps:g} samples, this target "
+                    f"{self.dt:g} s x {eng.substeps}")
+        if abs(a_g0) > eng.limits.table_accel_m_s2:
+            return (f"table acceleration {a_g0:.6g} m/s^2 beyond the limit "
+                    f"{eng.limits.table_accel_m_s2:g} m/s^2")
+        return None
 
     def report(self) -> dict:
         return {"message": self.message, "exit_code": self.exit_code, "steps": self.steps,

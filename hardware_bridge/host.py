@@ -42,7 +42,7 @@ from sstt_mj.coupling.loop import Histories, StructuralSteps, UnstableRunError
 from .cyclelog import CycleLog
 from .links import StepCommand, TargetLink
 from .protocol import Cmd, Status
-from .safety import SafetyLimits
+from .safety import SafetyLimits, limits_for
 
 # column names as on disk (old logs are read by them: "sep_accel" stays)
 COLUMNS = ("cycle", "t_s", "lateness_s", "work_s", "rtt_s", "state", "reference_n",
@@ -333,7 +333,8 @@ def _status_problem(status: int) -> str | None:
 
 def run_config(cfg, rig: TargetLink, **kwargs) -> HostResult:
     """The configured test (motion, computational substructure) against the target behind
-    ``rig``."""
+    ``rig``; the limits default to the configured stroke and force capacity
+    (:func:`~hardware_bridge.safety.limits_for`)."""
     from sstt_mj.assemble import physics_samples, prepare_motion
 
     from .target import build_parts
@@ -341,5 +342,7 @@ def run_config(cfg, rig: TargetLink, **kwargs) -> HostResult:
     _, _, comp, substeps, dt = build_parts(cfg, "twin")
     motion, _ = prepare_motion(cfg)
     kwargs.setdefault("divergence_limit_m", cfg.integration.divergence_limit_m)
+    if kwargs.get("limits") is None:
+        kwargs["limits"] = limits_for(cfg)
     host = HostRuntime(rig, comp, substeps, dt, **kwargs)
     return host.run(physics_samples(motion, dt, substeps))

@@ -146,15 +146,23 @@ class UdpTarget(TargetLink):
     on_send : callable(bytes) or None
         Called with every datagram just before it is sent: an independent audit of what
         left the host (:func:`hardware_bridge.safety.outgoing_violations` checks a record).
+    key : bytes or None
+        Shared key: every datagram carries an HMAC-SHA256 tag and only replies with a
+        valid one are accepted (``protocol.read_key`` reads it from a file).
     """
 
     def __init__(self, peer, bind=("127.0.0.1", 0), retransmit_s: float = 0.002,
-                 max_rtt_s: float = 0.25, on_send=None):
+                 max_rtt_s: float = 0.25, on_send=None, key: bytes | None = None):
+        self.key = key
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(bind)
+        try:
+            self.sock.bind(bind)
+        except OSError:
+            self.sock.close()
+            raise
         self.sock.setblocking(False)
         self.address = self.sock.getsockname()
-        self.rx = Receiver(peer)
+        self.rx = Receiver(peer, key)
         self.peer = self.rx.peer
         self.retransmit_s, self.max_rtt_s = float(retransmit_s), float(max_rtt_s)
         self.on_send = on_send
@@ -168,7 +176,8 @@ class UdpTarget(TargetLink):
         self.rx.peer = self.peer = (peer[0], int(peer[1]))
 
     def _send(self, mtype, seq, payload=(), flags=0) -> None:
-        data = encode(mtype, seq, payload, host_ns=time.monotonic_ns(), flags=flags)
+        data = encode(mtype, seq, payload, host_ns=time.monotonic_ns(), flags=flags,
+                      key=self.key)
         if self.on_send is not None:
             self.on_send(data)
         try:

@@ -12,19 +12,28 @@ Layout (little-endian, ``docs/protocol.md`` has the table)::
     16      int64     host_ns: host send time [ns] (echoed by the target)
     24      int64     target_ns: target time [ns] (0 from the host)
     32      uint32    flags: :class:`Cmd` (host -> target) or :class:`Status` (target -> host)
-    36      uint32    reserved (0)
+    36      uint32    auth: 0 no tag (version 1's reserved word), 1 HMAC-SHA256 tag follows
     40      n*float64 payload
     40+8n   uint32    CRC32 (``zlib.crc32``) of bytes [0, 40+8n)
+    44+8n   32 bytes  only with auth = 1: HMAC-SHA256 (key: a shared secret) of [0, 44+8n)
 
-A decoder never trusts a datagram: wrong length, magic, version, type or CRC raise
-:class:`ProtocolError` with a short ``reason`` that :class:`Receiver` counts. Sequencing
-(duplicates, reordering, staleness) is the business of the two ends (see ``target.py`` and
-``rigs.py``), which count it in the same ``counts`` dictionary.
+A decoder never trusts a datagram: wrong length, magic, version, type, CRC or tag raise
+:class:`ProtocolError` with a short ``reason`` that :class:`Receiver` counts. Without a key
+the datagrams are exactly those of version 1 (the tag sits in the formerly reserved word
+and after the CRC), so the version number stays 1. A receiver with a key refuses every
+datagram without a valid tag; one without a key refuses tagged ones (a configuration that
+differs between the ends fails at once instead of running unauthenticated). Sequencing
+(duplicates, reordering, staleness) is the business of the two ends (see ``emulator.py``
+and ``links.py``), which count it in the same ``counts`` dictionary.
 """
 
 from __future__ import annotations
 
 import enum
+import hashlib
+import hmac
+import math
+import os
 import struct
 import zlib
 from collections import Counter
@@ -36,7 +45,12 @@ HEADER = struct.Struct("<4sBBHIIqqII")
 CRC = struct.Struct("<I")
 MAX_PAYLOAD = 128
 """Largest payload accepted [float64 values] (a datagram of 1068 bytes)."""
-REASONS = ("short", "magic", "version", "type", "length", "crc")
+REASONS = ("short", "magic", "version", "type", "length", "crc", "auth")
+AUTH_NONE, AUTH_HMAC_SHA256 = 0, 1
+TAG_SIZE = 32
+"""Bytes of the HMAC-SHA256 tag after the CRC when ``auth`` is 1."""
+MIN_KEY_BYTES = 16
+"""Shortest key :func:`read_key` accepts (128 bits)."""
 
 
 class MsgType(enum.IntEnum):
@@ -99,42 +113,88 @@ class Message:
     payload: tuple[float, ...]
 
 
-def size(n_payload: int) -> int:
-    """Datagram size [bytes] for ``n_payload`` float64 values."""
-    return HEADER.size + 8 * n_payload + CRC.size
+def size(n_payload: int, tagged: bool = False) -> int:
+    """Datagram size [bytes] for ``n_payload`` float64 values (``tagged``: with the
+    HMAC-SHA256 tag)."""
+    return HEADER.size + 8 * n_payload + CRC.size + (TAG_SIZE if tagged else 0)
+
+
+def tag(key: bytes, data) -> bytes:
+    """HMAC-SHA256 of ``data`` under ``key`` (the 32 bytes after the CRC)."""
+    return hmac.new(key, data, hashlib.sha256).digest()
 
 
 def encode(mtype: int, seq: int, payload=(), ack: int = 0, host_ns: int = 0,
-           target_ns: int = 0, flags: int = 0) -> bytes:
-    """One datagram. ``payload`` is a sequence of floats (sent as float64, exactly)."""
+           target_ns: int = 0, flags: int = 0, key: bytes | None = None) -> bytes:
+    """One datagram. ``payload`` is a sequence of floats (sent as float64, exactly);
+    ``key``: append the HMAC-SHA256 tag (``auth`` = 1)."""
     n = len(payload)
     if n > MAX_PAYLOAD:
         raise ValueError(f"payload of {n} values exceeds {MAX_PAYLOAD}")
+    auth = AUTH_NONE if key is None else AUTH_HMAC_SHA256
     body = HEADER.pack(MAGIC, VERSION, int(mtype), n, seq & 0xFFFFFFFF, ack & 0xFFFFFFFF,
-                       int(host_ns), int(target_ns), int(flags), 0)
+                       int(host_ns), int(target_ns), int(flags), auth)
     body += struct.pack(f"<{n}d", *payload)
-    return body + CRC.pack(zlib.crc32(body))
+    body += CRC.pack(zlib.crc32(body))
+    return body if key is None else body + tag(key, body)
 
 
-def decode(data: bytes) -> Message:
-    """Parse and check one datagram; raises :class:`ProtocolError`."""
+def decode(data: bytes, key: bytes | None = None) -> Message:
+    """Parse and check one datagram; raises :class:`ProtocolError`.
+
+    The cheap checks come first (length, magic, version, type, declared length, CRC), the
+    tag last; the payload is unpacked only from a datagram that passed them all. With a
+    ``key`` only a datagram with its valid tag passes; without one a tagged datagram is
+    refused ("auth")."""
     if len(data) < size(0):
         raise ProtocolError("short", f"{len(data)} bytes, header and CRC need {size(0)}")
-    magic, version, mtype, n, seq, ack, hns, tns, flags, _ = HEADER.unpack_from(data)
+    magic, version, mtype, n, seq, ack, hns, tns, flags, auth = HEADER.unpack_from(data)
     if magic != MAGIC:
         raise ProtocolError("magic", f"{magic!r} is not {MAGIC!r}")
     if version != VERSION:
         raise ProtocolError("version", f"version {version}, this end speaks {VERSION}")
     if mtype not in MsgType._value2member_map_:
         raise ProtocolError("type", f"unknown message type {mtype}")
-    if n > MAX_PAYLOAD or len(data) != size(n):
+    if auth not in (AUTH_NONE, AUTH_HMAC_SHA256):
+        raise ProtocolError("auth", f"unknown authentication scheme {auth}")
+    tagged = auth == AUTH_HMAC_SHA256
+    if n > MAX_PAYLOAD or len(data) != size(n, tagged):
         raise ProtocolError("length", f"{len(data)} bytes for a payload of {n} values "
-                            f"(expected {size(n)})")
-    (crc,) = CRC.unpack_from(data, len(data) - CRC.size)
-    if crc != zlib.crc32(memoryview(data)[:-CRC.size]):
+                            f"(expected {size(n, tagged)})")
+    end = size(n)
+    (crc,) = CRC.unpack_from(data, end - CRC.size)
+    if crc != zlib.crc32(memoryview(data)[:end - CRC.size]):
         raise ProtocolError("crc", "CRC32 mismatch")
+    if key is not None and not tagged:
+        raise ProtocolError("auth", "no authentication tag (this end requires one)")
+    if key is None and tagged:
+        raise ProtocolError("auth", "authentication tag, but this end has no key")
+    if tagged and not hmac.compare_digest(bytes(data[end:]), tag(key, memoryview(data)[:end])):
+        raise ProtocolError("auth", "HMAC-SHA256 tag mismatch")
     payload = struct.unpack_from(f"<{n}d", data, HEADER.size)
     return Message(MsgType(mtype), seq, ack, hns, tns, flags, payload)
+
+
+def finite(values) -> bool:
+    """Whether every value is a finite number."""
+    return all(math.isfinite(v) for v in values)
+
+
+def read_key(path) -> bytes:
+    """The shared key in file ``path``: its bytes, a trailing newline removed; at least
+    :data:`MIN_KEY_BYTES`. Raises ``ValueError`` naming the file."""
+    path = os.fspath(path)
+    try:
+        with open(path, "rb") as f:
+            key = f.read(1 << 16)
+    except OSError as exc:
+        raise ValueError(f"{os.path.abspath(path)}: cannot read the key file "
+                         f"({exc.strerror or exc})") from None
+    key = key.rstrip(b"\r\n")
+    if len(key) < MIN_KEY_BYTES:
+        raise ValueError(f"{os.path.abspath(path)}: a key needs at least {MIN_KEY_BYTES} "
+                         f"bytes, the file holds {len(key)}")
+    return key
 
 
 class Receiver:
@@ -143,11 +203,15 @@ class Receiver:
     Parameters
     ----------
     peer : (host, port)
-        The only address datagrams are accepted from; others are counted as "foreign".
+        The only address datagrams are accepted from; others are counted as "foreign"
+        and dropped before any byte of them is parsed.
+    key : bytes or None
+        Shared key: only datagrams with a valid HMAC-SHA256 tag are accepted.
     """
 
-    def __init__(self, peer: tuple[str, int]):
+    def __init__(self, peer: tuple[str, int], key: bytes | None = None):
         self.peer = (peer[0], int(peer[1]))
+        self.key = key
         self.counts: Counter = Counter()
 
     def accept(self, data: bytes, addr) -> Message | None:
@@ -156,12 +220,24 @@ class Receiver:
             self.counts["foreign"] += 1
             return None
         try:
-            msg = decode(data)
+            msg = decode(data, self.key)
         except ProtocolError as exc:
             self.counts[exc.reason] += 1
             return None
         self.counts["accepted"] += 1
         return msg
+
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` (an IPv4/IPv6 address or a name) is a loopback address."""
+    import ipaddress
+
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
 
 
 def parse_address(text: str) -> tuple[str, int]:

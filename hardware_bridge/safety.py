@@ -6,8 +6,12 @@ One :class:`SafetyLimits` object serves both ends:
   targets) *before* it is sent, and every incoming sample (stroke, measured force, valve
   command, status flags); a violation sends it into its safe state (reference ramped to
   zero, then STOP);
-* the target checks every valve command (value and rate) *before* it reaches the valve; a
-  violation is refused and the target ramps the valve command to zero and stops.
+* the target checks every step it is sent (reference force, its rate, table acceleration
+  targets: the host's own check, repeated) and every valve command (value and rate)
+  *before* it reaches the valve; a violation is refused and the target ramps the valve
+  command to zero and stops.
+
+:func:`limits_for` makes the limits of a configured test (its stroke and force capacity).
 
 Checks return ``None`` when all is well and a sentence saying what was exceeded otherwise.
 """
@@ -106,21 +110,34 @@ class SafetyLimits:
         return max(n, math.ceil(abs(start) / (rate * h) * (1 + 1e-9)))
 
 
-def outgoing_violations(messages, limits: SafetyLimits, dt: float) -> list[str]:
+def limits_for(cfg, **overrides) -> SafetyLimits:
+    """The limits of the test configured in ``cfg`` (a RunConfig): the configured stroke
+    (``cms.stroke_limit_m``) and the actuator's force capacity
+    (``actuator.force_capacity_n``), every other limit at its default; ``overrides`` (any
+    :class:`SafetyLimits` field, ``None`` ignored) replace those."""
+    values = {"stroke_m": float(cfg.cms.stroke_limit_m),
+              "force_n": float(cfg.actuator.force_capacity_n)}
+    values.update({k: float(v) for k, v in overrides.items() if v is not None})
+    return SafetyLimits(**values)
+
+
+def outgoing_violations(messages, limits: SafetyLimits, dt: float,
+                        key: bytes | None = None) -> list[str]:
     """Every limit broken by a recorded stream of host messages: an audit of what a host
     sent (datagrams as ``bytes`` or :class:`~hardware_bridge.links.StepCommand`),
     independent of the checks the host makes before sending.
 
     STEP messages' reference and table targets must be within limits, and the reference
     rate between consecutive steps too. An E-STOP step must carry zeros; its jump to zero
-    is the emergency stop itself and not a rate violation.
+    is the emergency stop itself and not a rate violation. ``key``: the datagrams' shared
+    key, when they are authenticated.
     """
     from .protocol import Cmd, MsgType, decode
 
     out, previous = [], 0.0
     for i, m in enumerate(messages):
         if isinstance(m, (bytes, bytearray)):
-            msg = decode(m)
+            msg = decode(m, key)
             if msg.type != MsgType.STEP:
                 continue
             seq, flags, ref, table = msg.seq, msg.flags, msg.payload[0], msg.payload[1:]

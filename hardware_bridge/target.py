@@ -11,12 +11,17 @@ check::
     rig.step(u, table_accel[s])
 
 the very loop the in-process coupling loop runs, so a bridged run reproduces an in-process
-one to the bit. Stopping (a ramp of the valve command to zero) and the emergency stop are
-the target's own and work whatever the loop was doing.
+one to the bit. Before a step is run the target checks it as the host did before sending
+(reference force finite and within the force limit and its rate, every table acceleration
+target finite and within the table limit); a refused step is not run: the target ramps
+the valve command to zero and stops (LIMIT). A non-finite value anywhere (in a step, or in
+the rig's sensors after one) does the same. Stopping (a ramp of the valve command to zero)
+and the emergency stop are the target's own and work whatever the loop was doing.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -24,8 +29,12 @@ import numpy as np
 
 from sstt_mj.coupling.force_loop import CommandRefused, ForceLoop
 
-from .protocol import Status
-from .safety import SafetyLimits
+from .protocol import Status, finite
+from .safety import SafetyLimits, limits_for
+
+RATE_SLACK = 1e-9
+"""Relative slack of the target's reference-rate check: its step ``substeps / rate_hz``
+may differ from the host's ``dt`` by a rounding error."""
 
 
 @dataclass
@@ -83,7 +92,8 @@ class TargetEngine:
     stroke_limit_m : float
         Stroke at which the END_STOP flag is raised [m].
     limits : SafetyLimits or None
-        Valve command limits enforced before the valve (``None``: defaults).
+        Limits of every step (reference force, its rate, table targets) and of the valve
+        command, enforced before the rig is stepped (``None``: defaults).
     ramp_s : float
         Duration of the ramp of the valve command to zero when the target stops itself [s].
 
@@ -126,21 +136,45 @@ class TargetEngine:
         """Rig at rest with table acceleration ``a_g0``; controller reset; status OK."""
         self.force_loop.reset(a_g0)
         self.status, self.reason, self.seq = int(Status.OK), "", 0
+        self.reference = 0.0
         self._clamped = getattr(self.rig.actuator, "clamped_samples", 0)
         return self.sample()
 
+    def check_step(self, seq: int, reference: float, table_accels) -> str | None:
+        """Why the step ``seq`` would be refused (the host's check before sending, made
+        again here: reference force and its rate since the last step run, table targets),
+        or ``None``."""
+        steps = max(1, int(seq) - int(self.seq))
+        interval = self.h * self.substeps * steps * (1.0 + RATE_SLACK)
+        return self.limits.check_step(float(reference), self.reference, table_accels,
+                                      interval)
+
     def step(self, seq: int, reference: float, table_accels) -> Sample:
-        """One structural step: ``substeps`` samples of the force loop."""
+        """One structural step: ``substeps`` samples of the force loop (refused, with a
+        ramp to zero and a stop, if :meth:`check_step` objects)."""
         if len(table_accels) != self.substeps:
             raise ValueError(f"{len(table_accels)} table targets for {self.substeps} samples")
-        self.seq = seq
         if self.stopped:
+            self.seq = seq
             return self.sample()
+        why = self.check_step(seq, reference, table_accels)
+        self.seq = seq
+        if why:
+            self.stop(f"target refused a step: {why}", Status.LIMIT)
+            return self.sample()
+        self.reference = float(reference)
         try:
             self.force_loop.step(reference, table_accels)
         except CommandRefused as refused:
             self.stop(f"target refused a command: {refused.reason}", Status.LIMIT)
-        return self.sample()
+            return self.sample()
+        sample = self.sample()
+        if not (finite((sample.separation_accel, sample.force, sample.stroke,
+                        sample.table_accel, sample.command)) and finite(sample.u)
+                and finite(sample.v) and finite(sample.a_abs)):
+            self.stop("non-finite value in the rig's sensors", Status.LIMIT)
+            sample = self.sample()
+        return sample
 
     def stop(self, reason: str, flag: int = 0, pace: bool = False) -> None:
         """Ramp the valve command (and the table's acceleration target) linearly to zero
@@ -149,8 +183,10 @@ class TargetEngine:
         if self.stopped:
             return
         lim, loop = self.limits, self.force_loop
-        n = lim.ramp_samples(loop.command, self.ramp_s, self.h, lim.command_rate_v_per_s)
-        u0, a0 = loop.command, loop.table_accel
+        # a non-finite command or table target cannot be ramped: it goes to zero at once
+        u0 = loop.command if math.isfinite(loop.command) else 0.0
+        a0 = loop.table_accel if math.isfinite(loop.table_accel) else 0.0
+        n = lim.ramp_samples(u0, self.ramp_s, self.h, lim.command_rate_v_per_s)
         t0 = time.perf_counter()
         for k in range(1, n + 1):
             f = 1.0 - k / n
@@ -215,8 +251,19 @@ def make_engine(cfg, kind: str | None = None, controller=None, limits=None,
                 ramp_s: float = 0.1, stroke_limit_m: float | None = None) -> TargetEngine:
     """A :class:`TargetEngine` for ``cfg``; ``controller`` replaces the configured one
     (e.g. ``ForceController.load(path)``, the plain controller file); ``stroke_limit_m``
-    where END_STOP is raised (default: the configured stroke, ``cms.stroke_limit_m``)."""
+    where END_STOP is raised (default: the configured stroke, ``cms.stroke_limit_m``);
+    ``limits`` default to :func:`~hardware_bridge.safety.limits_for` ``(cfg)``. A
+    controller made for another rate than the rig's force loop is refused
+    (``ValueError``)."""
     rig, ctrl, _, substeps, _ = build_parts(cfg, kind)
     stroke = cfg.cms.stroke_limit_m if stroke_limit_m is None else stroke_limit_m
+    if not stroke > 0:
+        raise ValueError(f"the stroke limit must be > 0 m, got {stroke!r}")
+    if controller is not None:
+        rate = getattr(getattr(controller, "filt", None), "rate_hz", None)
+        if rate is not None and abs(float(rate) - float(rig.physics_rate_hz)) > 1e-9 * rate:
+            raise ValueError(f"the controller {getattr(controller, 'name', '?')!r} runs at "
+                             f"{float(rate):g} Hz, this rig's force loop at "
+                             f"{float(rig.physics_rate_hz):g} Hz")
     return TargetEngine(rig, controller if controller is not None else ctrl, substeps,
-                        stroke, limits, ramp_s)
+                        stroke, limits if limits is not None else limits_for(cfg), ramp_s)

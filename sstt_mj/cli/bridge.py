@@ -4,6 +4,10 @@
 host's link to its target (:mod:`hardware_bridge.links`: in this process or over UDP) is
 ``--link``; the old spellings ``host --rig inprocess|udp`` and ``host --rig-kind
 twin|mujoco`` are accepted with a deprecation note.
+
+Both ends bind 127.0.0.1 unless ``--bind`` names another address; on any other address
+they need ``--auth-key FILE`` (HMAC-SHA256 tags, docs/protocol.md) or an explicit
+``--no-auth``. A malformed controller file, key file or limit is an ``sstt: error``.
 """
 
 from __future__ import annotations
@@ -33,13 +37,49 @@ def _config(a):
     return cfg
 
 
+CONTROLLER_ERRORS = (ValueError, OSError, KeyError, TypeError, AttributeError, IndexError,
+                     RecursionError)
+"""What reading a malformed controller file can raise (bad JSON, missing keys, a list
+where a matrix belongs, ...): each becomes an ``sstt: error`` naming the file."""
+
+
 def _load_controller(path):
+    import os
+
     from controllers.force_controller import ForceController
 
+    where = os.path.abspath(path)
     try:
         return ForceController.load(path)
-    except (ValueError, OSError, KeyError) as exc:
-        raise UsageError(f"--controller: {exc}") from None
+    except CONTROLLER_ERRORS as exc:
+        text = str(exc) or type(exc).__name__
+        if os.fspath(path) not in text and where not in text:
+            text = f"{where}: not a usable controller file ({type(exc).__name__}: {text})"
+        raise UsageError(f"--controller: {text}") from None
+
+
+def _add_auth(p) -> None:
+    p.add_argument("--auth-key", metavar="FILE",
+                   help="shared key file: every datagram carries an HMAC-SHA256 tag and "
+                   "untagged or wrongly tagged ones are refused (docs/protocol.md)")
+    p.add_argument("--no-auth", action="store_true",
+                   help="accept unauthenticated datagrams on a non-loopback --bind")
+
+
+def _auth_key(a, bind_host: str):
+    """The key of ``--auth-key`` (or ``None``); refuses a non-loopback bind without one
+    unless ``--no-auth``."""
+    from hardware_bridge.protocol import is_loopback, read_key
+
+    if a.auth_key:
+        try:
+            return read_key(a.auth_key)
+        except ValueError as exc:
+            raise UsageError(f"--auth-key: {exc}") from None
+    if not is_loopback(bind_host) and not a.no_auth:
+        raise UsageError(f"--bind {bind_host} is not a loopback address: give --auth-key "
+                         "FILE (a shared key) or, knowingly, --no-auth")
+    return None
 
 
 def register(subparsers) -> None:
@@ -58,9 +98,11 @@ def add_emulator_parser(subparsers) -> argparse.ArgumentParser:
                    help="experimental substructure (default: mujoco if it imports, else twin)")
     p.add_argument("--controller", help="plain controller file (ForceController.save JSON); "
                    "default: the configured controller")
-    p.add_argument("--bind", default="127.0.0.1", help="address to listen on (loopback)")
+    p.add_argument("--bind", default="127.0.0.1",
+                   help="address to listen on (default 127.0.0.1, loopback only)")
     p.add_argument("--port", type=int, default=0, help="UDP port (0: a free one, printed)")
     p.add_argument("--peer", required=True, help="HOST:PORT, the only sender accepted")
+    _add_auth(p)
     p.add_argument("--watchdog-ms", type=float, default=100.0,
                    help="no packet for this long -> ramp to zero and stop [ms]")
     p.add_argument("--ramp-ms", type=float, default=100.0,
@@ -87,6 +129,9 @@ def cmd_rig_emulator(a) -> int:
         peer = parse_address(a.peer)
     except ValueError as exc:
         raise UsageError(f"--peer: {exc}") from None
+    if not 0 <= a.port < 65536:
+        raise UsageError(f"--port must be 0..65535, got {a.port}")
+    key = _auth_key(a, a.bind)
     cfg = _config(a)
     available, why = mujoco_available()
     kind = a.rig or ("mujoco" if available else "twin")
@@ -98,12 +143,13 @@ def cmd_rig_emulator(a) -> int:
                              stroke_limit_m=a.stroke_limit)
         emu = RigEmulator(engine, peer, (a.bind, a.port), cfg.integration.dt_s,
                           a.watchdog_ms / 1e3, a.linger, a.idle_timeout, a.max_seconds,
-                          pace=not a.no_pace, log=log)
+                          pace=not a.no_pace, log=log, key=key)
     except (ValueError, OSError) as exc:
         raise UsageError(str(exc)) from None
     host, port = emu.address
     print(f"rig-emulator: listening on {host}:{port} (rig {kind}, controller "
-          f"{getattr(engine.controller, 'name', '?')}, peer {peer[0]}:{peer[1]})", flush=True)
+          f"{getattr(engine.controller, 'name', '?')!r}, peer {peer[0]}:{peer[1]}, "
+          f"{'HMAC-SHA256 authentication' if key else 'no authentication'})", flush=True)
     try:
         code = emu.serve()
     finally:
@@ -136,10 +182,13 @@ def add_host_parser(subparsers) -> argparse.ArgumentParser:
                    help="in-process link: the experimental substructure")
     add_deprecated(p, "--rig-kind", "--rig", "rig", choices=RIG_KINDS)
     p.add_argument("--peer", help="udp link: the target's HOST:PORT")
-    p.add_argument("--bind", default="127.0.0.1:0", help="udp link: this end's HOST:PORT")
+    p.add_argument("--bind", default="127.0.0.1:0",
+                   help="udp link: this end's HOST:PORT (default 127.0.0.1:0, loopback)")
+    _add_auth(p)
     p.add_argument("--log", help="cycle log file (blocks of --block cycles)")
     p.add_argument("--block", type=int, default=100, help="cycles per log block")
-    p.add_argument("--stroke-limit", type=float, default=None, help="stroke limit [m]")
+    p.add_argument("--stroke-limit", type=float, default=None,
+                   help="stroke limit [m] (default: the configured cms.stroke_limit_m)")
     p.add_argument("--no-pace", action="store_true", help="run as fast as the rig answers")
     p.set_defaults(func=cmd_host)
     return p
@@ -149,16 +198,23 @@ def cmd_host(a) -> int:
     from hardware_bridge.host import run_config
     from hardware_bridge.protocol import parse_address
     from hardware_bridge.links import InProcessTarget, LinkError, UdpTarget
-    from hardware_bridge.safety import SafetyLimits
+    from hardware_bridge.safety import limits_for
     from hardware_bridge.target import make_engine
 
+    if a.block < 1:
+        raise UsageError(f"--block must be >= 1, got {a.block}")
+    cfg = _config(a)
     try:
-        cfg = _config(a)
-        limits = SafetyLimits(**({"stroke_m": a.stroke_limit} if a.stroke_limit else {}))
+        limits = limits_for(cfg, stroke_m=a.stroke_limit)
+    except ValueError as exc:
+        raise UsageError(f"--stroke-limit: {exc}") from None
+    try:
         if a.link == "udp":
             if not a.peer:
                 raise ValueError("--link udp needs --peer HOST:PORT")
-            link = UdpTarget(parse_address(a.peer), parse_address(a.bind))
+            bind = parse_address(a.bind)
+            key = _auth_key(a, bind[0])
+            link = UdpTarget(parse_address(a.peer), bind, key=key)
         else:
             link = InProcessTarget(make_engine(cfg, a.rig, limits=limits,
                                                stroke_limit_m=a.stroke_limit))
@@ -195,8 +251,8 @@ def cmd_export_c(a) -> int:
             else build_parts(_config(a), "twin")[1])
     try:
         paths = export(ctrl, a.out, a.prefix)
-    except (ValueError, OSError) as exc:
-        raise UsageError(str(exc)) from None
+    except CONTROLLER_ERRORS as exc:
+        raise UsageError(f"export-c: {exc}") from None
     for path in paths.values():
         print(path)
     return 0
