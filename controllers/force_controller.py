@@ -55,24 +55,31 @@ class ForceController:
         return u
 
     def save(self, path) -> Path:
-        """Write the controller as a plain JSON file that :meth:`load` reads back exactly."""
+        """Write the controller as a plain JSON file that :meth:`load` reads back exactly
+        (atomically: a temporary file beside it, then renamed)."""
+        import os
+
         path = Path(path)
         data = {"format": FILE_FORMAT, "name": self.name,
                 "command_limit": self.command_limit, **self.filt.to_dict()}
-        path.write_text(json.dumps(data, indent=1))
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        try:
+            tmp.write_text(json.dumps(data, indent=1))
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
         return path
 
     @classmethod
-    def load(cls, path) -> "ForceController":
-        path = Path(path)
-        try:
-            data = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise ValueError(f"{path}: not a controller file ({exc})") from None
-        if data.get("format") != FILE_FORMAT:
-            raise ValueError(f"{path}: format is {data.get('format')!r}, expected {FILE_FORMAT!r}")
-        filt = StateSpaceFilter(data["A"], data["B"], data["C"], data["D"], data["rate_hz"])
-        return cls(filt, data.get("command_limit"), data.get("name", "controller"))
+    def load(cls, path, rate_hz: float | None = None) -> "ForceController":
+        """The controller of a controller file, checked
+        (:func:`controllers.controller_file.load_controller`: JSON or TOML, state space or
+        transfer function; with ``rate_hz`` a file made for another rate is refused).
+        Raises :class:`~controllers.controller_file.ControllerFileError` (a ValueError)
+        naming the file and the field."""
+        from .controller_file import load_controller
+
+        return load_controller(path, rate_hz)
 
 
 class PassThrough:

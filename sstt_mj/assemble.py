@@ -164,9 +164,41 @@ def plant_model(cfg: RunConfig):
 
 def controller_model(cfg: RunConfig):
     """The force controller's continuous transfer function: Eqn 3.2 in the configured
-    reading, or with the configured denominator."""
+    reading, or with the configured denominator; for ``[controller]`` (a file, or a class
+    with ``to_lti()``) the continuous controller Tustin maps onto it
+    (:func:`controllers.controller_file.continuous_equivalent`, exact)."""
+    c = cfg.controller
+    if c.file or c.class_name:
+        from controllers.controller_file import ControllerFileError, continuous_equivalent
+
+        try:
+            return continuous_equivalent(lti_controller(cfg).filt)
+        except ControllerFileError as exc:
+            raise ConfigError(f"{_controller_key(cfg)}: {exc}") from None
     itf = cfg.interface
     return controller_tf(itf.controller_reading, den=itf.controller_den or None)
+
+
+def _controller_key(cfg: RunConfig) -> str:
+    return "controller.file" if cfg.controller.file else "controller.class"
+
+
+def lti_controller(cfg: RunConfig) -> ForceController:
+    """The configured controller as a checked discrete :class:`ForceController` at the
+    physics rate, for what needs an LTI controller (``sstt design``, the compensators,
+    ``sstt export-c``): Eqn 3.2, the controller file, or a class's ``to_lti()``; a class
+    without ``to_lti()`` is a :class:`ConfigError` naming ``controller.class``."""
+    from controllers.controller_file import ControllerFileError
+
+    ctrl = build_controller(cfg)
+    if isinstance(ctrl, PassThrough):
+        raise ConfigError("interface.model: 'ideal' has no force controller")
+    if isinstance(ctrl, ForceController):
+        return ctrl
+    try:
+        return ctrl.to_force_controller(physics_rate_hz(cfg))
+    except ControllerFileError as exc:
+        raise ConfigError(f"controller.class: {exc}") from None
 
 
 def hydraulic_parameters(cfg: RunConfig):
@@ -219,10 +251,20 @@ def build_actuator(cfg: RunConfig):
 
 def build_controller(cfg: RunConfig):
     """The force controller at the physics rate (the command is the reference for the
-    ideal interface)."""
-    itf = cfg.interface
+    ideal interface): ``[controller]``'s file or class when set, else Eqn 3.2."""
+    itf, c = cfg.interface, cfg.controller
     if itf.model == "ideal":
         return PassThrough()
+    if c.file or c.class_name:   # your controller (docs/controllers.md, "Your controller")
+        from controllers.controller_file import (ControllerFileError, load_class,
+                                                 load_controller)
+
+        try:
+            if c.file:
+                return load_controller(Path(c.file).expanduser(), physics_rate_hz(cfg))
+            return load_class(c.class_name, dict(c.arguments), physics_rate_hz(cfg))
+        except ControllerFileError as exc:
+            raise ConfigError(f"{_controller_key(cfg)}: {exc}") from None
     filt = StateSpaceFilter.from_lti(controller_model(cfg), physics_rate_hz(cfg),
                                      itf.discretization)
     return ForceController(filt, itf.command_limit_v or None,

@@ -440,6 +440,86 @@ class ActuatorConfig:
                 raise ConfigError(f"{w}.plant_file: {exc}") from None
 
 
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Your force controller in place of Eqn 3.2 (docs/controllers.md, "Your controller"):
+    a controller ``file`` or a Python ``class``, not both; empty: Eqn 3.2 as configured in
+    ``[interface]``. Relative paths are resolved against the configuration file's folder."""
+
+    file: str = ""
+    """A controller file (:func:`controllers.controller_file.load_controller`: JSON or TOML,
+    a discrete state space or transfer function at the rig's force-loop rate,
+    ``integration.substeps / integration.dt_s``)."""
+    class_name: str = ""
+    """TOML key ``class``: ``"module:Class"`` (a dotted module on the Python path, or a
+    ``.py`` file) with ``step(reference, measurement) -> command`` (and ``reset()``),
+    made with the keyword arguments of ``[controller.arguments]``."""
+    arguments: tuple[tuple[str, Any], ...] = ()
+    """``[controller.arguments]``: keyword arguments of the class (numbers, strings,
+    booleans or lists of them)."""
+
+    TOML_KEYS = {"class": "class_name"}
+    """TOML keys that are not the field's name (``class`` is a Python keyword)."""
+
+    def validate(self) -> None:
+        w = "controller"
+        _check(not (self.file and self.class_name), f"{w}.file",
+               "give a controller file or a class, not both (controller.class is set too)")
+        _check(not (self.arguments and not self.class_name), f"{w}.arguments",
+               "are the keyword arguments of controller.class, which is not set")
+
+
+def _check_controller(cfg) -> None:
+    """``[controller]`` against the interface and the rate: the file or class is loaded
+    and checked (rate, finiteness, poles; import, step) when the configuration is made."""
+    c, itf = cfg.controller, cfg.interface
+    if not (c.file or c.class_name):
+        return
+    key = "controller.file" if c.file else "controller.class"
+    _check(itf.model == "cms", key, "needs interface.model = 'cms' (the ideal interface "
+           "has no force loop)")
+    default = InterfaceConfig()
+    for name in ("controller_reading", "controller_den", "discretization",
+                 "command_limit_v"):
+        _check(getattr(itf, name) == getattr(default, name), f"interface.{name}",
+               f"configures Eqn 3.2, which {key} replaces: leave it at its default "
+               f"({getattr(default, name)!r}); a controller file carries its own "
+               "command_limit")
+    from controllers.controller_file import ControllerFileError, load_class, load_controller
+
+    rate = cfg.integration.substeps / cfg.integration.dt_s
+    try:
+        if c.file:
+            load_controller(c.file, rate)
+        else:
+            load_class(c.class_name, dict(c.arguments), rate)
+    except ControllerFileError as exc:
+        raise ConfigError(f"{key}: {exc}") from None
+
+
+def resolve_paths(data: dict, base_dir) -> dict:
+    """``data`` (the sections of a configuration file) with the relative paths of
+    ``[controller]`` (``file``, a ``.py`` module of ``class``) made absolute against
+    ``base_dir``, the folder of the file that names them."""
+    sec = data.get("controller")
+    if not isinstance(sec, dict):
+        return data
+    sec = dict(sec)
+
+    def absolute(p):
+        p = Path(p).expanduser()
+        return str(p if p.is_absolute() else (Path(base_dir) / p).resolve())
+
+    if isinstance(sec.get("file"), str) and sec["file"]:
+        sec["file"] = absolute(sec["file"])
+    spec = sec.get("class")
+    if isinstance(spec, str) and ":" in spec and spec.rpartition(":")[0].endswith(".py"):
+        module, _, name = spec.rpartition(":")
+        sec["class"] = f"{absolute(module)}:{name}"
+    return {**data, "controller": sec}
+
+
+
 def _check_actuator_against_rig(actuator: ActuatorConfig, rig: RigConfig) -> None:
     _check(not (rig.kind == "twin" and actuator.seal_friction_n), "actuator.seal_friction_n",
            "seal friction needs rig.kind = 'mujoco'")
@@ -491,11 +571,13 @@ class RunConfig:
     rig: RigConfig = field(default_factory=RigConfig)
     actuator: ActuatorConfig = field(default_factory=ActuatorConfig)
     table: TableConfig = field(default_factory=TableConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             getattr(self, f.name).validate()
         _check_actuator_against_rig(self.actuator, self.rig)
+        _check_controller(self)
 
     # ---- conversions ----------------------------------------------------------------
     def to_dict(self) -> dict[str, dict[str, Any]]:
@@ -506,6 +588,11 @@ class RunConfig:
         overrides = out["actuator"].pop("hydraulic")
         if overrides:
             out["actuator"]["hydraulic"] = {k: v for k, v in overrides}
+        ctrl = self.controller
+        out["controller"] = {"file": ctrl.file, "class": ctrl.class_name}
+        if ctrl.arguments:
+            out["controller"]["arguments"] = {k: list(v) if isinstance(v, tuple) else v
+                                              for k, v in ctrl.arguments}
         return out
 
     def to_toml(self) -> str:
@@ -535,7 +622,8 @@ class RunConfig:
 
     @classmethod
     def load(cls, path) -> "RunConfig":
-        return cls.from_dict(read_toml(path), where=str(path))
+        return cls.from_dict(resolve_paths(read_toml(path), Path(path).resolve().parent),
+                             where=str(path))
 
     def replace(self, **sections: dict[str, Any]) -> "RunConfig":
         """A copy with some fields changed: ``cfg.replace(motion={"target_pga_g": 0.3})``."""
@@ -552,17 +640,25 @@ _SECTIONS = {"structure": StructureConfig, "motion": MotionConfig,
              "integration": IntegrationConfig, "interface": InterfaceConfig,
              "compensator": CompensatorConfig,
              "cms": CmsConfig, "rig": RigConfig, "actuator": ActuatorConfig,
-             "table": TableConfig}
+             "table": TableConfig, "controller": ControllerConfig}
 
 
 def _build(sec_cls, values: dict, where: str):
     fields = {f.name: f for f in dataclasses.fields(sec_cls)}
+    toml_keys = getattr(sec_cls, "TOML_KEYS", {})
+    fields.update({k: fields.pop(v) for k, v in toml_keys.items()})
     kwargs = {}
     for key, value in values.items():
         _check(key in fields, f"{where}.{key}",
                f"unknown key (known: {', '.join(fields)})")
         if sec_cls is ActuatorConfig and key == "hydraulic":
             kwargs[key] = _overrides(value, f"{where}.{key}")
+            continue
+        if sec_cls is ControllerConfig and key == "arguments":
+            kwargs[key] = _arguments(value, f"{where}.{key}")
+            continue
+        if key in toml_keys:
+            kwargs[toml_keys[key]] = _coerce(value, fields[key].default, f"{where}.{key}")
             continue
         default = fields[key].default
         kwargs[key] = _coerce(value, default, f"{where}.{key}")
@@ -573,6 +669,23 @@ def _overrides(values, where: str) -> tuple[tuple[str, float], ...]:
     """``[actuator.hydraulic]``: a table of numbers, kept as sorted ``(key, value)`` pairs."""
     _check(isinstance(values, dict), where, f"must be a table, got {values!r}")
     return tuple((key, _coerce(v, 0.0, f"{where}.{key}")) for key, v in sorted(values.items()))
+
+
+def _arguments(values, where: str) -> tuple[tuple[str, Any], ...]:
+    """``[controller.arguments]``: a table of numbers, strings, booleans or lists of them,
+    kept as sorted ``(key, value)`` pairs (lists as tuples)."""
+    _check(isinstance(values, dict), where, f"must be a table, got {values!r}")
+    scalar = (int, float, str, bool)
+    out = []
+    for key, v in sorted(values.items()):
+        ok = isinstance(v, scalar) or (isinstance(v, (list, tuple))
+                                       and all(isinstance(x, scalar) for x in v))
+        _check(ok, f"{where}.{key}", f"must be a number, string, boolean or a list of "
+               f"them, got {v!r}")
+        _check(not isinstance(v, float) or math.isfinite(v), f"{where}.{key}",
+               "must be finite")
+        out.append((key, tuple(v) if isinstance(v, (list, tuple)) else v))
+    return tuple(out)
 
 
 def _coerce(value, default, where: str):
