@@ -18,7 +18,7 @@ from controllers.compensators import build_compensator
 from controllers.force_controller import ForceController, PassThrough
 from controllers.models import closed_loop_tf
 from controllers.realization import StateSpaceFilter
-from sstt_mj.computational import ComputationalSubstructure
+from sstt_mj.computational import computational_from, reference_response
 from sstt_mj.config import ConfigError, RunConfig
 from sstt_mj.coupling.loop import CouplingLoop, Histories, UnstableRunError
 from sstt_mj.experimental.actuator import IdealActuator, IdentifiedActuator
@@ -29,7 +29,7 @@ from sstt_mj.motion.synthetic import default_motion
 from sstt_mj.paper_case import controller_tf, plant_tf
 from sstt_mj.structure.building import (NewmarkStabilityError, ShearBuilding,
                                        check_newmark_stability)
-from sstt_mj.structure.entire import EntireResponse, entire_response
+from sstt_mj.structure.entire import EntireResponse
 
 
 @dataclass
@@ -298,7 +298,7 @@ def build_loop(cfg: RunConfig, building: ShearBuilding) -> CouplingLoop:
     it = cfg.integration
     _, comp_sub = building.split(cfg.structure.split_floor)
     rig = build_rig(cfg, building, build_actuator(cfg))
-    comp = ComputationalSubstructure(comp_sub, it.dt_s, it.gamma, it.beta)
+    comp = computational_from(cfg, building, comp_sub)
     return CouplingLoop(rig, build_controller(cfg), comp, it.substeps,
                         cfg.interface.delay_steps, it.divergence_limit_m,
                         build_compensator_of(cfg, building))
@@ -324,7 +324,7 @@ def run(cfg: RunConfig, progress=None, keep_unstable: bool = False) -> RunResult
             raise
         H = exc.histories.truncated(exc.steps)
         status = {"status": "unstable", "unstable_at_s": exc.time_s, "reason": exc.detail}
-    entire = entire_response(building, H.ground_accel, it.dt_s, it.gamma, it.beta)
+    entire = reference_response(cfg, building, H.ground_accel, loop.comp)
     summary = summarize(entire, H, it.dt_s, cfg.cms.stroke_limit_m)
     demand = motion.table_demand()
     summary["motion"] = {"name": motion.name, "source": motion.source,

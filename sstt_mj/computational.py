@@ -1,4 +1,12 @@
-"""The computational substructure: floors ``i+1..n`` integrated by Newmark (Eqn 2.4)."""
+"""The computational substructure: floors ``i+1..n`` integrated by Newmark (Eqn 2.4).
+
+:class:`ComputationalSubstructure` steps the shear building's upper floors, or a general
+linear model from a matrices file (:mod:`sstt_mj.structure.matrices`,
+:meth:`ComputationalSubstructure.from_matrices`), with the same Newmark. The engine of a
+run (``[computational]`` of the configuration: these, or OpenSees,
+:mod:`sstt_mj.structure.opensees_backend`) is chosen by :func:`computational_from`, and
+the entire-structure reference that goes with it by :func:`reference_response`.
+"""
 
 from __future__ import annotations
 
@@ -21,21 +29,46 @@ class ComputationalSubstructure:
     the Bouc-Wen stories (:class:`~sstt_mj.structure.bouc_wen.HystereticNewmark`), and the
     base shear is story ``i+1``'s spring force (``alpha k0 y + (1 - alpha) k0 x_y z`` if it
     yields) plus its dashpot.
+
+    ``influence`` (``r``, the load ``-M r a_gc``) and the base-shear rows ``shear_k``,
+    ``shear_c`` (``R = shear_k . y + shear_c . y'``) replace the shear building's ``r = 1``
+    and story ``i+1``; :meth:`from_matrices` sets them from a matrices file.
     """
 
     def __init__(self, sub: LinearSubstructure, dt: float, gamma: float = 0.5,
-                 beta: float = 1 / 6):
+                 beta: float = 1 / 6, influence=None, shear_k=None, shear_c=None):
         self.sub = sub
-        self.nm = newmark_for(sub, sub.influence, dt, gamma, beta)
+        loads = sub.influence if influence is None else -sub.M @ np.asarray(influence, float)
+        self.nm = newmark_for(sub, loads, dt, gamma, beta)
         self.hysteretic = sub.is_yielding
         nd = sub.ndof
         # base shear as a row acting on the state [u, v, a]
         self.shear_row = np.zeros(3 * nd)
         self.shear_row[0] = sub.base_story_stiffness
         self.shear_row[nd] = sub.base_story_damping
+        if shear_k is not None or shear_c is not None:
+            if self.hysteretic:
+                raise ValueError("ComputationalSubstructure: base-shear rows are for linear "
+                                 "models (a yielding story's shear is its own)")
+            self.shear_row[:nd] = 0.0 if shear_k is None else shear_k
+            self.shear_row[nd:2 * nd] = 0.0 if shear_c is None else shear_c
         self._in = np.zeros(1)
         if self.hysteretic:
             self.shear_row[0] = self.nm.k_lin[0]
+
+    @classmethod
+    def from_matrices(cls, model, split_floor: int, dt: float, gamma: float = 0.5,
+                      beta: float = 1 / 6) -> "ComputationalSubstructure":
+        """The linear substructure of a :class:`~sstt_mj.structure.matrices.MatrixModel`
+        above floor ``split_floor`` (its DOFs numbered ``i+1..i+nd`` in the histories)."""
+        nd = model.ndof
+        sub = LinearSubstructure("computational", tuple(range(split_floor + 1,
+                                                              split_floor + nd + 1)),
+                                 model.M, model.C, model.K, float(model.shear_k[0]),
+                                 float(model.shear_c[0]))
+        out = cls(sub, dt, gamma, beta, model.influence, model.shear_k, model.shear_c)
+        out.matrix_model = model
+        return out
 
     def _shear(self, state, z=None) -> float:
         r = float(self.shear_row @ state)
@@ -110,3 +143,93 @@ def exact_interface_force(rig, comp, table_accel: float, guess: float, step: int
         f"exact coupling: the interface force did not converge at step {step + 1} "
         f"(t = {(step + 1) * dt:.4f} s): |f - R_i+1| = {abs(g1):.3g} N", 0, step + 1,
         (step + 1) * dt)
+
+
+def computational_from(cfg, building, comp_sub=None):
+    """The computational substructure of ``cfg.computational``: the shear building's floors
+    above the split (``comp_sub``, default ``building.split``'s), the matrices of
+    ``matrices_file`` (checked, and against Newmark's stability limit at the configured
+    step), or OpenSees (``engine = "opensees"``). Problems are ConfigErrors naming the key."""
+    from sstt_mj.config import ConfigError
+
+    c, it, i = cfg.computational, cfg.integration, cfg.structure.split_floor
+    if c.engine == "opensees":
+        from sstt_mj.structure.opensees_backend import opensees_substructure
+
+        if cfg.interface.delay_steps == 0:
+            raise ConfigError("computational.engine: 'opensees' steps with the one-step lag "
+                              "of the method; interface.delay_steps = 0 (exact coupling) "
+                              "needs the built-in Newmark")
+        return opensees_substructure(cfg, building)
+    if c.matrices_file:
+        from sstt_mj.structure.matrices import MatrixFileError, check_stability
+
+        if building.yielding:
+            raise ConfigError("computational.matrices_file: with yielding stories "
+                              "(structure.yield_drift_m) the entire-structure reference of "
+                              "a matrix substructure is not available (it is assembled "
+                              "linear); drop one of the two")
+        model = matrix_model(cfg)
+        exp_sub, _ = building.split(i)
+        try:
+            check_stability(model, it.dt_s, it.gamma, it.beta)
+            _check_assembled(exp_sub, model, it)
+        except MatrixFileError as exc:
+            raise ConfigError(f"computational.matrices_file: {exc}") from None
+        return ComputationalSubstructure.from_matrices(model, i, it.dt_s, it.gamma, it.beta)
+    if comp_sub is None:
+        _, comp_sub = building.split(i)
+    return ComputationalSubstructure(comp_sub, it.dt_s, it.gamma, it.beta)
+
+
+def matrix_model(cfg):
+    """The checked :class:`~sstt_mj.structure.matrices.MatrixModel` of
+    ``computational.matrices_file`` (ConfigError naming the key, the file and its key)."""
+    from sstt_mj.config import ConfigError
+    from sstt_mj.structure.matrices import MatrixFileError, load_matrices
+
+    try:
+        return load_matrices(cfg.computational.matrices_file)
+    except MatrixFileError as exc:
+        raise ConfigError(f"computational.matrices_file: {exc}") from None
+
+
+def _check_assembled(exp_sub, model, it) -> None:
+    """The entire-structure reference (experimental floors and the file coupled) must be
+    stable for Newmark too."""
+    from sstt_mj.structure.matrices import MatrixFileError, assembled_frequencies_hz
+    from sstt_mj.structure.newmark import stability_limit
+
+    limit = stability_limit(it.gamma, it.beta)
+    f = assembled_frequencies_hz(exp_sub, model)
+    if np.isfinite(limit) and 2 * np.pi * f[-1] * it.dt_s > limit:
+        raise MatrixFileError(
+            f"{model.source}: the entire structure (experimental floors and these matrices) "
+            f"has mode {len(f)} at {f[-1]:.6g} Hz, omega dt = {2 * np.pi * f[-1] * it.dt_s:.4g}"
+            f" > {limit:.4g}: shorten integration.dt_s to <= "
+            f"{limit / (2 * np.pi * f[-1]) * 1e3:.4g} ms or set integration.beta = 0.25")
+
+
+def reference_response(cfg, building, ground_accel, comp=None):
+    """The entire-structure reference of a run: the building (:func:`~sstt_mj.structure.
+    entire.entire_response`); with a matrices file the experimental floors coupled with the
+    file's model (:func:`~sstt_mj.structure.matrices.assembled_entire_response`); with a
+    user's OpenSees model, the entire structure in OpenSees (the experimental floors built
+    below the model's interface node), run once the test has released the domain."""
+    from sstt_mj.structure.entire import entire_response
+
+    c, it, i = cfg.computational, cfg.integration, cfg.structure.split_floor
+    if c.engine == "opensees" and c.opensees_model:
+        from sstt_mj.structure.opensees_backend import user_entire_response
+
+        if comp is not None and hasattr(comp, "close"):
+            comp.close()
+        return user_entire_response(cfg, building, ground_accel)
+    if c.engine != "opensees" and c.matrices_file:
+        from sstt_mj.structure.matrices import assembled_entire_response
+
+        model = getattr(comp, "matrix_model", None) or matrix_model(cfg)
+        exp_sub, _ = building.split(i)
+        return assembled_entire_response(exp_sub, model, ground_accel, it.dt_s, it.gamma,
+                                         it.beta)
+    return entire_response(building, ground_accel, it.dt_s, it.gamma, it.beta)

@@ -501,6 +501,7 @@ def resolve_paths(data: dict, base_dir) -> dict:
     """``data`` (the sections of a configuration file) with the relative paths of
     ``[controller]`` (``file``, a ``.py`` module of ``class``) made absolute against
     ``base_dir``, the folder of the file that names them."""
+    data = _resolve_computational_paths(data, base_dir)
     sec = data.get("controller")
     if not isinstance(sec, dict):
         return data
@@ -518,6 +519,113 @@ def resolve_paths(data: dict, base_dir) -> dict:
         sec["class"] = f"{absolute(module)}:{name}"
     return {**data, "controller": sec}
 
+
+
+ENGINES = ("newmark", "opensees")
+
+
+@dataclass(frozen=True)
+class ComputationalConfig:
+    """The computational substructure's engine and model (docs/computational.md).
+
+    Default: the built-in Newmark on the building's floors above the split. Paths are
+    resolved against the folder of the configuration file that names them."""
+
+    engine: str = "newmark"
+    """"newmark": the built-in Newmark (linear, or Newton iterations on Bouc-Wen stories);
+    "opensees": OpenSeesPy (the optional extra ``sstt-mj[opensees]``), one per process."""
+    matrices_file: str = ""
+    """A general linear substructure from matrices instead of the building's upper floors:
+    an .npz or .csv of M, C, K, influence, shear_k, shear_c (docs/computational.md);
+    engine "newmark" only. Empty: the building's floors i+1..n."""
+    opensees_model: str = ""
+    """engine "opensees": your own OpenSees model, ``module:function`` or
+    ``path/to/file.py:function``; the function builds nodes, masses, materials, elements
+    and the interface node's fixity (the backend owns the excitation, the integrator and
+    the analysis). Empty: the building's floors i+1..n built in OpenSees."""
+    opensees_interface_node: int = -1
+    """Tag of your model's node at floor i (fixed in ``opensees_dof``); needs
+    opensees_model."""
+    opensees_recorded_nodes: tuple[float, ...] = ()
+    """Tags of the nodes recorded as the floors above i, bottom first (the last is the top
+    floor of the errors); needs opensees_model."""
+    opensees_dof: int = 1
+    """The DOF of your model along the shaking (the excitation's direction)."""
+
+    def validate(self) -> None:
+        w = "computational"
+        _check(self.engine in ENGINES, f"{w}.engine",
+               f"must be one of {ENGINES}, got {self.engine!r}")
+        _check(not (self.matrices_file and self.engine != "newmark"), f"{w}.matrices_file",
+               "only with engine = 'newmark' (an OpenSees model is opensees_model)")
+        _check(not (self.opensees_model and self.engine != "opensees"), f"{w}.opensees_model",
+               "only with engine = 'opensees'")
+        model = self.opensees_model
+        if model:
+            module, _, name = model.rpartition(":")
+            _check(bool(module) and name.isidentifier(), f"{w}.opensees_model",
+                   f"must be 'module:function' or 'file.py:function', got {model!r}")
+            if module.endswith(".py"):
+                _check(Path(module).expanduser().is_file(), f"{w}.opensees_model",
+                       f"{module}: file not found")
+            _check(self.opensees_interface_node >= 0, f"{w}.opensees_interface_node",
+                   "needed with opensees_model (the tag of the node at floor i, >= 0)")
+            nodes = self.opensees_recorded_nodes
+            _check(len(nodes) > 0, f"{w}.opensees_recorded_nodes",
+                   "needed with opensees_model (the nodes above floor i, bottom first)")
+            for j, v in enumerate(nodes):
+                _check(v == int(v) and v >= 0, f"{w}.opensees_recorded_nodes[{j}]",
+                       f"must be a node tag (an integer >= 0), got {v:g}")
+            _check(int(self.opensees_interface_node) not in [int(v) for v in nodes],
+                   f"{w}.opensees_recorded_nodes", "must not hold the interface node")
+            _check(self.opensees_dof >= 1, f"{w}.opensees_dof", "must be >= 1")
+        else:
+            for key in ("opensees_interface_node", "opensees_recorded_nodes", "opensees_dof"):
+                default = ComputationalConfig.__dataclass_fields__[key].default
+                _check(getattr(self, key) == default, f"{w}.{key}",
+                       "only with opensees_model (your own OpenSees model)")
+        if self.matrices_file:
+            from sstt_mj.structure.matrices import MatrixFileError, load_matrices
+
+            try:
+                load_matrices(self.matrices_file)
+            except MatrixFileError as exc:
+                raise ConfigError(f"{w}.matrices_file: {exc}") from None
+
+
+def _resolve_computational_paths(data: dict, base_dir) -> dict:
+    """``[computational]``'s relative ``matrices_file`` and ``.py`` model made absolute
+    against ``base_dir``."""
+    sec = data.get("computational")
+    if not isinstance(sec, dict):
+        return data
+    sec = dict(sec)
+
+    def absolute(p):
+        p = Path(p).expanduser()
+        return str(p if p.is_absolute() else (Path(base_dir) / p).resolve())
+
+    if isinstance(sec.get("matrices_file"), str) and sec["matrices_file"]:
+        sec["matrices_file"] = absolute(sec["matrices_file"])
+    spec = sec.get("opensees_model")
+    if isinstance(spec, str) and ":" in spec and spec.rpartition(":")[0].endswith(".py"):
+        module, _, name = spec.rpartition(":")
+        sec["opensees_model"] = f"{absolute(module)}:{name}"
+    return {**data, "computational": sec}
+
+
+def check_run_length(cfg, duration_s: float, source: str = "the record") -> int:
+    """The structural steps of a run of ``duration_s`` at ``integration.dt_s``; more than
+    ``integration.max_steps`` (the resource guard) is a ConfigError saying how to run it
+    (a shorter ``motion.duration_s`` or a larger ``integration.max_steps``)."""
+    it = cfg.integration
+    steps = float(duration_s) / it.dt_s
+    _check(math.isfinite(steps) and steps <= it.max_steps, "integration.max_steps",
+           f"{source} lasts {duration_s:.6g} s: {steps:.4g} steps of dt_s = {it.dt_s:g} s, "
+           f"more than the guard integration.max_steps = {it.max_steps}; use "
+           "motion.duration_s (--duration) to run its first seconds, or raise "
+           "integration.max_steps")
+    return int(steps)
 
 
 def _check_actuator_against_rig(actuator: ActuatorConfig, rig: RigConfig) -> None:
@@ -572,6 +680,7 @@ class RunConfig:
     actuator: ActuatorConfig = field(default_factory=ActuatorConfig)
     table: TableConfig = field(default_factory=TableConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
+    computational: ComputationalConfig = field(default_factory=ComputationalConfig)
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -640,7 +749,8 @@ _SECTIONS = {"structure": StructureConfig, "motion": MotionConfig,
              "integration": IntegrationConfig, "interface": InterfaceConfig,
              "compensator": CompensatorConfig,
              "cms": CmsConfig, "rig": RigConfig, "actuator": ActuatorConfig,
-             "table": TableConfig, "controller": ControllerConfig}
+             "table": TableConfig, "controller": ControllerConfig,
+             "computational": ComputationalConfig}
 
 
 def _build(sec_cls, values: dict, where: str):
