@@ -1,0 +1,149 @@
+"""The actuator on its moving floor: the linear analysis against the entire building and
+against the MuJoCo rig in the time domain, and the floor-velocity compensation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.signal
+
+from sstt_mj import assemble
+from sstt_mj.config import ConfigError, RunConfig
+from sstt_mj.coupling.force_loop import ForceLoop
+from sstt_mj.lab.interaction import analyse, coupled_system, least_damped
+
+HYDRAULIC = {"rig": {"kind": "mujoco", "end_stops": False}, "actuator": {"model": "hydraulic"}}
+
+
+def growth_and_frequency(t, y, skip_s: float):
+    """Exponential growth rate [1/s] of the envelope of ``y`` (its local peaks after
+    ``skip_s``, a log-linear fit) and the oscillation's frequency [Hz] (peak spacing)."""
+    keep = t >= skip_s
+    t, y = t[keep], y[keep]
+    peaks, _ = scipy.signal.find_peaks(np.abs(y))
+    peaks = peaks[np.abs(y[peaks]) > 0]
+    slope = np.polyfit(t[peaks], np.log(np.abs(y[peaks])), 1)[0]
+    ups, _ = scipy.signal.find_peaks(y)
+    return float(slope), float(1.0 / np.mean(np.diff(t[ups])))
+
+
+def test_the_ideal_interface_without_lag_has_the_entire_buildings_poles():
+    # f_m = reference with no lag is the entire building, split and reassembled: the
+    # poles must agree to round-off of the eigenvalue solver
+    cfg = RunConfig().replace(interface={"model": "ideal", "delay_steps": 0})
+    p = np.sort_complex(np.linalg.eigvals(coupled_system(cfg).A))
+    E = assemble.building_from(cfg).entire()
+    n = E.ndof
+    A = np.block([[np.zeros((n, n)), np.eye(n)],
+                  [-np.linalg.solve(E.M, E.K), -np.linalg.solve(E.M, E.C)]])
+    e = np.sort_complex(np.linalg.eigvals(A))
+    assert np.allclose(p, e, rtol=1e-9, atol=1e-9)
+
+
+def test_the_transfer_function_hides_the_interaction():
+    # Eqn 3.1's force does not feel the floor: the mass does not enter its loop at all
+    a, b = (analyse(RunConfig().replace(cms={"mass_kg": m}, rig={"kind": "mujoco"}))
+            for m in (52.7, 140.0))
+    assert a == b and a["substructured_test"]["stable"]
+
+
+@pytest.mark.parametrize("interaction, mass", [("none", 140.0), ("floor-velocity", 52.7)])
+def test_the_force_loop_on_the_free_floor_grows_or_decays_as_linearised(interaction, mass):
+    """The MuJoCo rig with the hydraulic actuator, table at rest, reference 0, the piston
+    nudged: the load cell's oscillation against the linear analysis' least-damped pole."""
+    cfg = RunConfig().replace(**HYDRAULIC, cms={"mass_kg": mass},
+                              compensator={"interaction": interaction})
+    pole = analyse(cfg)["force_loop_on_free_floor"]
+    loop = assemble.build_loop(cfg, assemble.building_from(cfg))
+    rig = loop.rig
+    fl = ForceLoop(rig, loop.controller)
+    fl.reset(0.0)
+    rig.set_piston_velocity(1e-6)     # 1 um/s: the valve stays in its linear range
+    n = int(2.0 * rig.physics_rate_hz)
+    t, f = np.arange(1, n + 1) / rig.physics_rate_hz, np.zeros(n)
+    zero = (0.0,)
+    for k in range(n):
+        fl.step(0.0, zero)
+        f[k] = rig.load_cell()
+    assert np.max(np.abs(f)) < 50.0   # small: linear
+    # after 0.5 s the faster poles have died out and the least-damped one is left
+    growth, freq = growth_and_frequency(t, f, 0.5)
+    # tolerances: the linearisation is exact at small amplitude; what is left is the
+    # 4 kHz discretisation (a phase of w h = 1 % at 14 Hz) and the fit of a finite record
+    # in which the next-slowest pole has not fully died out: 0.1 /s and 1 % in frequency
+    # (measured: 2.915 against 2.899 /s, -4.40 against -4.35 /s; frequencies to 0.03 %)
+    assert growth == pytest.approx(pole["growth_per_s"], abs=0.1)
+    assert freq == pytest.approx(pole["frequency_hz"], rel=0.01)
+    assert (growth > 0) == (not pole["stable"])
+
+
+def test_the_substructured_test_grows_as_linearised():
+    """The whole coupled loop (computational floors, one-step lag) on the MuJoCo rig with
+    the hydraulic actuator and the paper's 52.7 kg: a tiny ground pulse, then rest; the
+    interface force grows at the linear analysis' rate and frequency."""
+    cfg = RunConfig().replace(**HYDRAULIC)
+    pole = analyse(cfg)["substructured_test"]
+    assert not pole["stable"]
+    it = cfg.integration
+    steps = int(2.5 / it.dt_s)
+    ag = np.zeros(steps * it.substeps + 1)
+    ag[1:41] = 1e-4     # 10 ms at 1e-4 m/s^2
+    H = assemble.build_loop(cfg, assemble.building_from(cfg)).run(ag, it.dt_s)
+    assert np.max(np.abs(H.achieved_force)) < 50.0
+    growth, freq = growth_and_frequency(H.t, H.achieved_force, 1.0)
+    # tolerances: as above, plus the continuous model of the 1 kHz coupling: the held
+    # reference as a pure lag of half a step, the Pade approximant of it, Newmark's period
+    # error at 6 Hz (1e-4); the lag moves the growth by 0.2 /s per ms (1.69 /s without it,
+    # 1.88 with a full step): 0.1 /s, 1 %
+    assert growth == pytest.approx(pole["growth_per_s"], abs=0.1)
+    assert freq == pytest.approx(pole["frequency_hz"], rel=0.01)
+
+
+def test_the_compensation_gain_is_minus_one_over_the_no_load_velocity():
+    cfg = RunConfig().replace(**HYDRAULIC, compensator={"interaction": "floor-velocity"})
+    p = assemble.hydraulic_parameters(cfg)
+    # v_nl by hand: the valve's no-load flow K_q = Q_r sqrt((P_s - P_r) / dP_r), k_v, A
+    kq = p.rated_flow_m3_s * np.sqrt((p.supply_pressure_pa - p.return_pressure_pa)
+                                     / p.rated_pressure_drop_pa)
+    assert assemble.interaction_gain(cfg) == pytest.approx(
+        -p.piston_area_m2 / (kq * p.valve_gain_per_command), rel=1e-12)
+    given = cfg.replace(compensator={"interaction_gain_v_s_per_m": -50.0})
+    assert assemble.interaction_gain(given) == -50.0
+
+
+def test_the_compensated_controller_adds_the_floor_velocity_term():
+    cfg = RunConfig().replace(**HYDRAULIC, compensator={"interaction": "floor-velocity"})
+    loop = assemble.build_loop(cfg, assemble.building_from(cfg))
+    plain = assemble.build_controller(cfg)
+    ctrl, g = loop.controller, assemble.interaction_gain(cfg)
+    ctrl.reset()
+    plain.reset()
+    loop.rig.reset(0.0)
+    loop.rig.set_piston_velocity(0.0)
+    loop.rig.data.qvel[loop.rig._vt] = 0.2   # the table moving at 0.2 m/s
+    for ref, meas in ((10.0, 0.0), (5.0, 2.0), (-3.0, 1.0)):
+        assert ctrl.step(ref, meas) == plain.step(ref, meas) + g * 0.2
+
+
+@pytest.mark.parametrize("changes, key", [
+    ({"compensator": {"interaction": "floor-velocity"}}, "compensator.interaction"),
+    ({"compensator": {"interaction": "floor-velocity"}, "rig": {"kind": "mujoco"}},
+     "compensator.interaction_gain_v_s_per_m"),
+    ({"compensator": {"interaction": "floor-velocity"}, "interface": {"model": "ideal"},
+      "rig": {"kind": "mujoco"}}, "compensator.interaction"),
+])
+def test_configuration_errors_name_the_key(changes, key):
+    cfg = RunConfig().replace(**changes)
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        assemble.build_loop(cfg, assemble.building_from(cfg))
+
+
+def test_an_unknown_interaction_is_refused():
+    with pytest.raises(ConfigError, match=r"compensator\.interaction"):
+        RunConfig().replace(compensator={"interaction": "velocity"})
+
+
+def test_least_damped_ignores_the_integrator():
+    p = least_damped(np.array([0.0 + 0j, -1 + 2j * np.pi * 5, -1 - 2j * np.pi * 5]))
+    assert p["frequency_hz"] == pytest.approx(5.0) and p["growth_per_s"] == -1.0
+    assert p["stable"]
