@@ -304,26 +304,95 @@ def build_loop(cfg: RunConfig, building: ShearBuilding) -> CouplingLoop:
                         build_compensator_of(cfg, building))
 
 
-def run(cfg: RunConfig, progress=None, keep_unstable: bool = False) -> RunResult:
+FORCE_CAPACITY_SHARE = 0.01
+"""A run whose actuator force sat at its capacity on more than this share of the physics
+samples is ``limits exceeded`` (a peak clipped now and then is not: the force test still
+tracks its reference; 1 % of a 40 s record is 0.4 s at capacity, far more than a clipped
+peak)."""
+
+
+def limits_exceeded(summary: dict, H: Histories, stroke_limit_m: float,
+                    force_capacity_n: float) -> list[dict]:
+    """What of the rig as configured the run did not fit in, one entry per limit: ``name``,
+    ``number`` (of ``unit``) and ``detail`` in words; empty when the run fitted.
+
+    The limits: the stroke (any structural sample beyond it), the MuJoCo rig's end stops
+    (any hit), the force capacity (more than :data:`FORCE_CAPACITY_SHARE` of the physics
+    samples at it), the valve command limit (any sample saturated), the hydraulic
+    actuator's spool travel and chamber pressures (any sample saturated or clipped) and
+    its cylinder (any sample outside it)."""
+    out = []
+
+    def add(name, number, unit, detail):
+        out.append({"name": name, "number": int(number), "unit": unit, "detail": detail})
+
+    st = summary["stroke"]
+    beyond = int(np.count_nonzero(np.abs(H.stroke) >= stroke_limit_m))
+    if beyond:
+        add("stroke", beyond, "structural samples",
+            f"stroke demand {st['peak_mm']:.1f} mm beyond the +-{st['limit_mm']:.0f} mm "
+            f"limit on {beyond} of {len(H.stroke)} structural samples")
+    hits = summary.get("rig", {}).get("end_stop_hits", 0)
+    if hits:
+        add("end stops", hits, "hits", f"the mass hit the end stops {hits} times")
+    act, ctrl = summary["actuator"], summary["controller"]
+    physics = len(H.force_fast) - 1
+    hydraulic = act["model"] == "HydraulicActuator"
+    clamped = act.get("clamped_samples", 0)
+    if not hydraulic and clamped > FORCE_CAPACITY_SHARE * physics:
+        add("force capacity", clamped, "physics samples",
+            f"the force sat at the actuator's capacity of {force_capacity_n / 1e3:g} kN on "
+            f"{clamped} of {physics} physics samples ({100.0 * clamped / physics:.2f} %, "
+            f"more than {100 * FORCE_CAPACITY_SHARE:g} %)")
+    if ctrl.get("saturated_samples", 0):
+        add("valve command", ctrl["saturated_samples"], "physics samples",
+            f"the valve command saturated on {ctrl['saturated_samples']} physics samples")
+    if act.get("spool_saturated_samples", 0):
+        add("spool travel", act["spool_saturated_samples"], "physics samples",
+            f"the servo-valve spool sat at its travel on {act['spool_saturated_samples']} "
+            "physics samples")
+    if hydraulic and clamped:
+        add("chamber pressure", clamped, "physics samples",
+            f"a chamber pressure was clipped to its physical range on {clamped} physics "
+            "samples")
+    if act.get("out_of_stroke_samples", 0):
+        add("cylinder", act["out_of_stroke_samples"], "physics samples",
+            f"the piston was outside the cylinder on {act['out_of_stroke_samples']} "
+            "physics samples")
+    return out
+
+
+def run(cfg: RunConfig, progress=None, keep_unstable: bool = False,
+        checkpoint=None, checkpoint_every_s: float = 10.0) -> RunResult:
     """Run the entire-structure reference and the substructured test; summarise them.
 
-    A diverging run raises :class:`~sstt_mj.coupling.loop.UnstableRunError`; with
-    ``keep_unstable`` it returns instead what was recorded up to the detection, with
-    ``summary["status"] = "unstable"`` and the reason, so nothing of the run is lost.
+    ``summary["status"]`` (:mod:`sstt_mj.outputs.status`) is ``"limits exceeded"`` when
+    :func:`limits_exceeded` names any limit (listed in ``summary["limits_exceeded"]``,
+    empty for an ``"ok"`` run), else ``"ok"``. A diverging run (the checks of
+    :class:`~sstt_mj.coupling.loop.StructuralSteps`, during the run and at its end) raises
+    :class:`~sstt_mj.coupling.loop.UnstableRunError`; with ``keep_unstable`` it returns
+    instead what was recorded up to the detection, with ``summary["status"] =
+    "unstable"`` and the reason, so nothing of the run is lost. ``progress``,
+    ``checkpoint`` and ``checkpoint_every_s`` go to
+    :meth:`~sstt_mj.coupling.loop.CouplingLoop.run`.
     """
+    from sstt_mj.outputs import status as run_status
+
     building = building_from(cfg)
     motion, factor = prepare_motion(cfg)
     it = cfg.integration
     ag_fast = physics_samples(motion, it.dt_s, it.substeps)
     loop = build_loop(cfg, building)
-    status = {"status": "ok"}
+    status = {"status": run_status.OK}
     try:
-        H = loop.run(ag_fast, it.dt_s, progress=progress)
+        H = loop.run(ag_fast, it.dt_s, progress=progress, checkpoint=checkpoint,
+                     checkpoint_every_s=checkpoint_every_s)
     except UnstableRunError as exc:
         if not keep_unstable or exc.histories is None:
             raise
         H = exc.histories.truncated(exc.steps)
-        status = {"status": "unstable", "unstable_at_s": exc.time_s, "reason": exc.detail}
+        status = {"status": run_status.UNSTABLE, "unstable_at_s": exc.time_s,
+                  "reason": exc.detail}
     entire = reference_response(cfg, building, H.ground_accel, loop.comp)
     summary = summarize(entire, H, it.dt_s, cfg.cms.stroke_limit_m)
     demand = motion.table_demand()
@@ -342,14 +411,16 @@ def run(cfg: RunConfig, progress=None, keep_unstable: bool = False) -> RunResult
     if building.yielding:
         summary["yielding"] = yielding_summary(building, H.u, entire.u)
     summary["controller"] = {"name": getattr(loop.controller, "name", "?"),
-                             "saturated_samples": int(loop.controller.saturated_samples),
-                             "force_clamped_samples":
-                                 int(getattr(loop.rig.actuator, "clamped_samples", 0))}
+                             "saturated_samples": int(loop.controller.saturated_samples)}
     actuator = loop.rig.actuator
     summary["actuator"] = {"model": type(actuator).__name__, **{
         name: int(value) for name, value in vars(actuator).items()
         if name.endswith("_samples") and isinstance(value, int)}}
     if hasattr(loop.rig, "report"):
         summary["rig"] = loop.rig.report()
+    summary["limits_exceeded"] = limits_exceeded(summary, H, cfg.cms.stroke_limit_m,
+                                                 cfg.actuator.force_capacity_n)
+    if status["status"] == run_status.OK and summary["limits_exceeded"]:
+        status["status"] = run_status.LIMITS_EXCEEDED
     summary.update(status)
     return RunResult(cfg, motion, factor, entire, H, summary)

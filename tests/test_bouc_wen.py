@@ -183,7 +183,9 @@ def test_yielding_twin_with_the_paper_cms_reaches_ductility_five():
                               motion={"duration_s": 10.0})
     r = assemble.run(cfg)
     y = r.summary["yielding"]
-    assert r.summary["status"] == "ok"
+    # completed; the paper's 52.7 kg mass on the unfiltered motion asks for 264 mm of stroke
+    assert r.summary["status"] == "limits exceeded"
+    assert [e["name"] for e in r.summary["limits_exceeded"]] == ["stroke"]
     assert y["stories"] == [1]
     assert y["peak_ductility"][0] >= 5 and y["entire_peak_ductility"][0] >= 5
     assert y["hysteretic_energy_j"][0] > 0 and y["entire_hysteretic_energy_j"][0] > 0

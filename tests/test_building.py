@@ -162,7 +162,10 @@ def test_mujoco_rig_matches_twin_on_a_nonuniform_building():
         cfg = RunConfig().replace(structure=EXAMPLE, motion={"duration_s": 10.0},
                                   rig={"kind": kind, "end_stops": False})
         r = assemble.run(cfg)
-        assert r.summary["status"] == "ok"
+        # the 52.7 kg mass asks this building for 146 mm of stroke (+-78 mm): completed,
+        # beyond the stroke alone (no end stops here)
+        assert r.summary["status"] == "limits exceeded"
+        assert [e["name"] for e in r.summary["limits_exceeded"]] == ["stroke"]
         out[kind] = r
     E = out["twin"].entire
     for q in ("u", "v", "a_abs"):
@@ -248,7 +251,10 @@ def test_the_readme_example_runs(tmp_path, capsys):
     assert main(["run", "--config", str(example), "--duration", "5", "--out", str(out),
                  "--quiet"]) == 0
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["status"] == "ok" and summary["motion"]["duration_s"] == pytest.approx(5.0)
+    # completed; the stroke demand (146 mm) is beyond the paper's +-78 mm: exit 0 all the same
+    assert summary["status"] == "limits exceeded" and summary["motion"]["duration_s"] == \
+        pytest.approx(5.0)
+    assert [e["name"] for e in summary["limits_exceeded"]] == ["stroke"]
     assert summary["structure"]["floor_masses_kg"] == EXAMPLE["floor_masses_kg"]
     assert summary["structure"]["story_stiffness_n_per_m"] == EXAMPLE["story_stiffness_n_per_m"]
     assert "floor masses 45, 40, 35, 35, 30 kg" in (out / "report.md").read_text()

@@ -346,7 +346,10 @@ def test_a_short_mujoco_run_with_the_hydraulic_actuator():
     cfg = RunConfig().replace(**HYDRAULIC_RUN)
     assert isinstance(build_actuator(cfg), HydraulicActuator)
     res = run(cfg)
-    assert res.summary["status"] == "ok"
+    # completed (not stopped); the spool sits at its travel on ~19 % of the samples (the
+    # valve's flow limit), which is "limits exceeded", named as such
+    assert res.summary["status"] == "limits exceeded"
+    assert [e["name"] for e in res.summary["limits_exceeded"]] == ["spool travel"]
     assert res.histories.t[-1] == pytest.approx(3.0, abs=2e-3)
     assert np.all(np.isfinite(res.histories.achieved_force))
     assert np.max(np.abs(res.histories.achieved_force)) > 100.0     # it pushed
@@ -377,7 +380,9 @@ def test_a_run_inside_the_stroke_is_not_stopped():
                               motion={"duration_s": 4.0, "highpass_hz": 0.5},
                               actuator={"model": "hydraulic"})
     res = run(cfg)
-    assert res.summary["status"] == "ok"
+    # completed, not stopped; beyond the spool's travel alone (see the run above)
+    assert res.summary["status"] == "limits exceeded"
+    assert [e["name"] for e in res.summary["limits_exceeded"]] == ["spool travel"]
     assert res.summary["actuator"]["out_of_stroke_samples"] == 0
     assert res.summary["stroke"]["peak_mm"] < 78.0
 

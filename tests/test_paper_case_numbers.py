@@ -40,5 +40,11 @@ def test_interface_force_delay_is_todays(paper_case):
     assert round(paper_case["interface_force"]["J1_ms"], 1) == 26.9
 
 
-def test_the_run_is_ok(paper_case):
-    assert paper_case["status"] == "ok"
+def test_the_run_completes_beyond_the_stroke_only(paper_case):
+    """The paper's 52.7 kg mass on the record as it is (no high-pass) asks for metres of
+    stroke (4.8 m peak) against the +-78 mm: the run completes, honestly "limits exceeded"
+    for the stroke alone (the twin has no end stops); the force never sits at capacity and
+    the valve never saturates."""
+    assert paper_case["status"] == "limits exceeded"
+    assert [e["name"] for e in paper_case["limits_exceeded"]] == ["stroke"]
+    assert paper_case["stroke"]["peak_mm"] > 78.0

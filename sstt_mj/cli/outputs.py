@@ -33,12 +33,16 @@ def register(subparsers) -> None:
 
 
 def cmd_replay(a) -> int:
+    from sstt_mj.outputs import run_folder
     from sstt_mj.outputs.replay import describe
 
+    if a.folder.is_dir():   # an incomplete or damaged folder: a clear error, not the viewer's
+        run_folder.check_complete(a.folder)
     path = a.folder / "recording.rrd" if a.folder.is_dir() else a.folder
     if not path.exists():
         raise UsageError(f"{path}: no recording (run without --no-recording, or "
                          "rebuild it with sstt_mj.outputs.replay.write_run_recording)")
+    run_folder.check_recording(path)
     if a.print_only:
         print(describe(path))
         return 0
@@ -70,8 +74,12 @@ def cmd_render(a) -> int:
         width, height = (int(v) for v in a.size.lower().split("x"))
     except ValueError:
         raise UsageError(f"--size must be WIDTHxHEIGHT, got {a.size!r}") from None
-    if not (a.folder / "histories.npz").exists():
+    from sstt_mj.outputs import files, run_folder
+
+    if a.folder.is_dir() and not (a.folder / files.HISTORIES).exists() \
+            and not (a.folder / files.INCOMPLETE).exists():
         raise UsageError(f"{a.folder}: not a run folder (no histories.npz)")
+    run_folder.check_complete(a.folder, need=(files.HISTORIES,))
     out = render_run(a.folder, a.out, fps=a.fps, magnification=a.magnification,
                      width=width, height=height, table=a.table_view)
     print(f"sstt render: wrote {out}")

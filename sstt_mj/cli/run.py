@@ -38,7 +38,16 @@ def register(subparsers) -> None:
     r.add_argument("--compensator", choices=list(COMPENSATORS),
                    help="delay/lag compensation of the interface force")
     r.add_argument("--added-delay", type=float, help="extra command delay [s] (plant mismatch)")
-    r.add_argument("--out", type=Path, help="output folder (default: runs/<time>_<motion>)")
+    r.add_argument("--out", type=Path, help="output folder (default: runs/<time>_<motion>); "
+                                             "must be new or empty, see --overwrite")
+    r.add_argument("--overwrite", action="store_true",
+                   help="replace the run folder at --out (only a folder made by sstt run, "
+                        "with its sstt-run.json marker; never any other folder)")
+    r.add_argument("--strict", action="store_true",
+                   help="exit 1 when the run's status is 'limits exceeded' (default 0)")
+    r.add_argument("--checkpoint-every", type=float, default=10.0, metavar="SECONDS",
+                   help="wall time between two checkpoints of the histories into the "
+                        "folder, so a killed run loses at most this much (default 10)")
     r.add_argument("--no-recording", action="store_true",
                    help="do not write the rerun recording (recording.rrd)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -85,12 +94,17 @@ def cmd_run(a) -> int:
     from tqdm import tqdm
 
     from sstt_mj import assemble
-    from sstt_mj.outputs.run_folder import write_run
+    from sstt_mj.cli._options import UsageError
+    from sstt_mj.outputs import run_folder, status
     from sstt_mj.outputs.summary import summary_table
 
+    if not a.checkpoint_every > 0:
+        raise UsageError(f"--checkpoint-every must be > 0 seconds, got {a.checkpoint_every}")
     cfg = config_from_args(a)
     out = a.out or _default_out(cfg)
     motion, _ = assemble.prepare_motion(cfg)
+    assemble.building_from(cfg)   # configuration errors before the folder is touched
+    run_folder.prepare(out, overwrite=a.overwrite, config=cfg)
     steps = int(motion.duration / cfg.integration.dt_s)
     bar = tqdm(total=steps, unit="step", desc="sstt run", disable=a.quiet,
                file=sys.stderr, mininterval=0.5)
@@ -98,20 +112,44 @@ def cmd_run(a) -> int:
     def progress(done):
         bar.update(done - bar.n)
 
-    result = assemble.run(cfg, progress=progress, keep_unstable=True)
-    bar.close()
-    write_run(result, out, recording=not a.no_recording)
+    def checkpoint(H, done):
+        run_folder.checkpoint(out, H, done)
+
+    try:
+        result = assemble.run(cfg, progress=progress, keep_unstable=True,
+                              checkpoint=checkpoint, checkpoint_every_s=a.checkpoint_every)
+    except BaseException as exc:   # the folder says so; main reports the error
+        run_folder.mark_failed(out, exc)
+        raise
+    finally:
+        bar.close()
+    write_run_or_fail(result, out, a)
+    s = result.summary
     print(f"sstt run: {cfg.structure.floors} floors split at {cfg.structure.split_floor}, "
           f"interface {cfg.interface.model}, rig {cfg.rig.kind}")
-    print(summary_table(result.summary))
+    print(summary_table(s))
     print(f"  written to {out}")
-    if result.summary["status"] == "unstable":
-        s = result.summary
+    if s["status"] == status.LIMITS_EXCEEDED:
+        print("sstt run: status 'limits exceeded' (completed, but the test as configured "
+              "does not fit the rig):")
+        for e in s["limits_exceeded"]:
+            print(f"  - {e['name']}: {e['detail']}")
+    if s["status"] == status.UNSTABLE:
         hits = s.get("rig", {}).get("end_stop_hits", 0)
         hint = (f"; the mass hit the end stops {hits} times first (stroke demand beyond "
                 f"+-{s['stroke']['limit_mm']:.0f} mm: see --no-end-stops, cms.mass_kg or "
                 "--highpass)" if hits else "")
         print(f"sstt: unstable: stopped at t = {s['unstable_at_s']:.3f} s ({s['reason']})"
               f"{hint}; what was recorded up to then is in {out}", file=sys.stderr)
-        return 3
-    return 0
+    return status.exit_code(s["status"], strict=a.strict)
+
+
+def write_run_or_fail(result, out: Path, a) -> None:
+    """Write the run folder; on an error the folder says it is incomplete."""
+    from sstt_mj.outputs import run_folder
+
+    try:
+        run_folder.write_run(result, out, recording=not a.no_recording)
+    except BaseException as exc:
+        run_folder.mark_failed(out, exc)
+        raise

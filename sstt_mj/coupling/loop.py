@@ -8,7 +8,13 @@ One structural step ``n -> n+1`` (``dt``, 1 ms in the paper)::
                                            the ground motion
     a_gc = separation acceleration as measured (rig sample at t_{n+1})
     R_{i+1}(t_{n+1}) = computational.step(a_gc)
-    record t_{n+1}; every CHECK_EVERY steps, the divergence check
+    record t_{n+1}; the divergence check (every step: floors finite and within
+    integration.divergence_limit_m, forces finite; every CHECK_EVERY steps: the actuator
+    not held at its force capacity)
+
+and once more over the whole histories at the end of the run, whatever its length
+(:meth:`StructuralSteps.end`), so that no run shorter than a check window, and no
+non-finite value anywhere, ends as if it had completed.
 
 The structural side (the reference, the computational step, the record and the check) is
 :class:`StructuralSteps`, shared with the host of the hardware bridge
@@ -23,6 +29,8 @@ entire structure to round-off: the check that the split itself is exact.
 
 from __future__ import annotations
 
+import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -113,11 +121,13 @@ class StructuralSteps:
         with ``R_{i+1}(t_n)`` and ``f_m(t_n)``; it returns the reference to hold over the
         next step. ``None`` sends the base shear itself (the paper's method).
     divergence_limit_m : float
-        A floor displacement beyond this (or a non-finite value) stops the run with
-        :class:`UnstableRunError`; checked every ``CHECK_EVERY`` structural steps.
+        A floor displacement beyond this (or a non-finite floor displacement, base shear or
+        achieved force) stops the run with :class:`UnstableRunError`; checked every
+        structural step, and over every history at the end (:meth:`end`).
     clamped_samples : callable() -> int, or None
         The actuator's count of samples at its force capacity (an actuator held there for
-        most of a check window also stops the run); ``None`` where it is not known.
+        more than half of a check window of ``CHECK_EVERY`` steps, or of the last, shorter
+        window at the end, also stops the run); ``None`` where it is not known.
     left_cylinder : callable() -> str or None, or None
         Why the run must stop because the piston left its cylinder, else None (the
         hydraulic actuator's :meth:`~sstt_mj.experimental.hydraulic.HydraulicActuator.
@@ -136,6 +146,9 @@ class StructuralSteps:
         self.clamped_samples = clamped_samples
         self.left_cylinder = left_cylinder
         self._clamped_at_check = 0
+        self._checked_at = 0
+        self._previous_check = (0, 0)
+        self._limit_sq = self.divergence_limit_m ** 2
 
     def begin(self, ground_accel_fast, dt: float, sample) -> Histories:
         """Reset the computational side from the rig's first ``sample``, allocate the
@@ -146,6 +159,8 @@ class StructuralSteps:
         H = _allocate(N, S, len(sample.u) + self.comp.sub.ndof, dt)
         H.ground_accel[:] = ag_fast[::S]
         self._clamped_at_check = self.clamped_samples() if self.clamped_samples else 0
+        self._checked_at = 0
+        self._previous_check = (0, self._clamped_at_check)
         if self.compensator is not None:
             self.compensator.reset()
         self._record(H, 0, self.comp.reset(sample.separation_accel), sample, 0.0, 0.0)
@@ -160,34 +175,87 @@ class StructuralSteps:
 
     def finish(self, H: Histories, n: int, sample, reference: float, command: float) -> None:
         """After the physics samples of step ``n -> n+1``, with the rig's ``sample`` at
-        ``t_{n+1}``: the computational step, the record of ``t_{n+1}`` and (every
-        ``CHECK_EVERY`` steps) the divergence check."""
+        ``t_{n+1}``: the computational step, the record of ``t_{n+1}`` and the divergence
+        check: every step the floors and forces of ``t_{n+1}``, every ``CHECK_EVERY``
+        steps the time at force capacity."""
         shear = self.comp.step(sample.separation_accel)
         self._record(H, n + 1, shear, sample, reference, command)
         if self.left_cylinder is not None:
             reason = self.left_cylinder()
             if reason is not None:
                 raise UnstableRunError(float(H.t[n + 1]), reason, H, n + 1)
+        # cheap: one dot product and two scalar tests; the exact test only when it fails
+        # (the squared norm bounds the largest floor's square from above; NaN fails `<=`)
+        row = H.u[n + 1]
+        if not (row.dot(row) <= self._limit_sq and math.isfinite(shear)
+                and math.isfinite(sample.force)):
+            self._check_floors(H, n + 1)
         if (n + 1) % self.CHECK_EVERY == 0:
-            self._check(H, n + 1)
+            self._check_clamped(H, n + 1)
 
-    def _check(self, H: Histories, n: int) -> None:
-        """Stop a diverging run: floors beyond the limit, non-finite values, or an actuator
-        held at its force capacity for most of the last check window (a saturated limit
-        cycle of an unstable force loop, which the clamp keeps bounded)."""
-        peak = float(np.max(np.abs(H.u[n])))
-        if not (peak <= self.divergence_limit_m) or not np.isfinite(H.achieved_force[n]):
-            raise UnstableRunError(float(H.t[n]), f"peak floor displacement {peak:.3g} m, "
-                                   f"limit {self.divergence_limit_m:g} m", H, n)
+    def end(self, H: Histories, n: int) -> None:
+        """The last check, after the last step ``n`` (whatever the run's length): every
+        recorded value finite, every floor within the limit at every step, and the
+        actuator not held at its force capacity over the last (possibly short) window."""
+        bad = np.zeros(n + 1, dtype=bool)
+        for name, x in vars(H).items():
+            if name == "extra" or name.endswith("_fast"):
+                continue
+            x = x[: n + 1]
+            bad |= ~np.isfinite(x).reshape(n + 1, -1).all(axis=1)
+        S = self.substeps
+        for name in ("reference_fast", "force_fast", "command_fast"):
+            x = getattr(H, name)[: n * S + 1]
+            fast_bad = ~np.isfinite(x)
+            if fast_bad.any():
+                bad[(int(np.argmax(fast_bad)) + S - 1) // S] = True
+        peak = np.max(np.abs(np.nan_to_num(H.u[: n + 1], nan=np.inf)), axis=1)
+        bad |= ~(peak <= self.divergence_limit_m)
+        if bad.any():
+            k = int(np.argmax(bad))
+            self._check_floors(H, k)
+            raise UnstableRunError(float(H.t[k]), "a non-finite value in the recorded "
+                                   "histories", H, k)
+        self._check_clamped(H, n, final=True)
+
+    def _check_floors(self, H: Histories, n: int) -> None:
+        """Stop a diverging run at step ``n``: a floor beyond the limit or not finite, a
+        non-finite base shear or achieved force."""
+        u = H.u[n]
+        finite = bool(np.isfinite(u).all())
+        peak = float(np.max(np.abs(u))) if finite else math.inf
+        if not (finite and peak <= self.divergence_limit_m):
+            what = (f"peak floor displacement {peak:.3g} m" if finite
+                    else "a non-finite floor displacement")
+            raise UnstableRunError(float(H.t[n]), f"{what}, limit "
+                                   f"{self.divergence_limit_m:g} m", H, n)
+        for name in ("base_shear", "achieved_force"):
+            if not math.isfinite(getattr(H, name)[n]):
+                raise UnstableRunError(float(H.t[n]), f"a non-finite "
+                                       f"{name.replace('_', ' ')}", H, n)
+
+    def _check_clamped(self, H: Histories, n: int, final: bool = False) -> None:
+        """Stop a run whose actuator sat at its force capacity for more than half of the
+        samples of the window since the last check (a saturated limit cycle of an unstable
+        force loop, which the clamp keeps bounded). The ``final`` window, at the end, also
+        covers the window before it when the steps since the last check are fewer than
+        ``CHECK_EVERY`` (so it is never a handful of samples), or the whole of a run
+        shorter than that."""
         if self.clamped_samples is None:
             return
+        since, count = self._checked_at, self._clamped_at_check
+        if final and n - since < self.CHECK_EVERY:
+            since, count = self._previous_check
+        steps = n - since
+        if steps <= 0:
+            return
         clamped = self.clamped_samples()
-        window = self.CHECK_EVERY * self.substeps
-        if clamped - self._clamped_at_check > window // 2:
+        window = steps * self.substeps
+        if clamped - count > window // 2:
             raise UnstableRunError(float(H.t[n]), "the actuator sat at its force capacity "
-                                   f"for {clamped - self._clamped_at_check} of the last "
-                                   f"{window} samples", H, n)
-        self._clamped_at_check = clamped
+                                   f"for {clamped - count} of the last {window} samples", H, n)
+        self._previous_check = (self._checked_at, self._clamped_at_check)
+        self._checked_at, self._clamped_at_check = n, clamped
 
     def _record(self, H: Histories, n: int, shear: float, s, reference: float,
                 command: float) -> None:
@@ -279,7 +347,8 @@ class CouplingLoop:
         record of ``t_{n+1}`` and the divergence check (:meth:`StructuralSteps.finish`)."""
         self.steps.finish(H, n, self.rig.sample(), reference, command)
 
-    def run(self, ground_accel_fast: np.ndarray, dt: float, progress=None) -> Histories:
+    def run(self, ground_accel_fast: np.ndarray, dt: float, progress=None,
+            checkpoint=None, checkpoint_every_s: float = 10.0) -> Histories:
         """Run over a ground motion sampled at the physics rate.
 
         Parameters
@@ -290,6 +359,17 @@ class CouplingLoop:
             Structural step [s].
         progress : callable(int) or None
             Called with the number of structural steps done, every 1000 steps.
+        checkpoint : callable(Histories, int) or None
+            Called with the histories and the number of structural steps recorded so far
+            (``H.truncated(steps)`` is what is complete) whenever ``checkpoint_every_s`` of
+            wall time have passed since the start or the last call (the clock is read
+            every 100 steps): what a run folder saves so that a killed run loses at most
+            that much.
+        checkpoint_every_s : float
+            Wall time between two checkpoints [s].
+
+        Raises :class:`UnstableRunError` when a check of :class:`StructuralSteps` fails,
+        during the run or in the last check at its end (:meth:`StructuralSteps.end`).
         """
         H = self.begin(ground_accel_fast, dt)
         ag_fast = np.asarray(ground_accel_fast, dtype=float)
@@ -304,6 +384,7 @@ class CouplingLoop:
         force_step, finish, reference, sample = (self.force_loop.step, steps.finish,
                                                  steps.reference, rig.sample)
         ag_list = ag_fast.tolist()   # Python floats: the force loop runs N * S times
+        next_checkpoint = time.monotonic() + checkpoint_every_s
         for n in range(N):
             r = reference(H, n)
             k0 = n * S
@@ -322,8 +403,13 @@ class CouplingLoop:
             else:
                 u = force_step(r, ag_list[k0 + 1: k0 + S + 1], record, k0)
             finish(H, n, sample(), r, u)
-            if progress is not None and (n + 1) % 1000 == 0:
-                progress(n + 1)
+            if (n + 1) % 100 == 0:
+                if progress is not None and (n + 1) % 1000 == 0:
+                    progress(n + 1)
+                if checkpoint is not None and time.monotonic() >= next_checkpoint:
+                    checkpoint(H, n + 1)
+                    next_checkpoint = time.monotonic() + checkpoint_every_s
+        steps.end(H, N)
         if progress is not None:
             progress(N)
         return H

@@ -27,6 +27,12 @@ RECORDING = "recording.rrd"
 """The rerun replay (:mod:`sstt_mj.outputs.replay`)."""
 REPORT = "report.md"
 """The run in words (:mod:`sstt_mj.outputs.report`)."""
+MARKER = "sstt-run.json"
+"""Says the folder is a run folder made by ``sstt run``: only such a folder may be cleared
+by ``--overwrite`` (:mod:`sstt_mj.outputs.run_folder`)."""
+INCOMPLETE = "INCOMPLETE"
+"""Present while a run is running, and left behind by a run that was killed or failed: says
+how far it got; removed as the last step of writing a complete run folder."""
 
 
 @contextmanager
@@ -75,11 +81,12 @@ def write_summary(folder, summary: dict) -> Path:
     return write_text(Path(folder) / SUMMARY, json.dumps(jsonable(summary), indent=2))
 
 
-def write_histories(folder, arrays: dict[str, np.ndarray]) -> Path:
-    """``histories.npz`` of a run, compressed."""
+def write_histories(folder, arrays: dict[str, np.ndarray], compressed: bool = True) -> Path:
+    """``histories.npz`` of a run, compressed unless ``compressed=False`` (the cheap
+    checkpoints of a running run)."""
     path = Path(folder) / HISTORIES
     with atomic_path(path) as tmp:
-        np.savez_compressed(tmp, **arrays)
+        (np.savez_compressed if compressed else np.savez)(tmp, **arrays)
     return path
 
 

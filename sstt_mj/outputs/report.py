@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from sstt_mj.outputs import files
+from sstt_mj.outputs import files, status
 from sstt_mj.outputs.summary import summary_table
 
 COMPATIBILITY_WARN_PERCENT = 5.0
@@ -21,7 +21,12 @@ FIGURES = (("top_floor.png", "Top floor: entire vs substructured (like the paper
 def warnings(cfg, summary: dict) -> list[str]:
     """Everything a test engineer must not miss, in words."""
     out = []
-    if summary.get("status") == "unstable":
+    limits = summary.get("limits_exceeded") or []
+    if summary.get("status") == status.LIMITS_EXCEEDED:
+        out.append("**Status: limits exceeded.** The run completed, but the test as "
+                   "configured does not fit the rig: "
+                   + "; ".join(f"{e['name']} ({e['detail']})" for e in limits) + ".")
+    if summary.get("status") == status.UNSTABLE:
         out.append(f"**The run went unstable and was stopped at t = "
                    f"{summary['unstable_at_s']:.3f} s** ({summary['reason']}); everything "
                    "here covers the run up to then.")
@@ -40,12 +45,12 @@ def warnings(cfg, summary: dict) -> list[str]:
         if n:
             out.append(f"MuJoCo warning {name}: {n} times.")
     ctrl = summary.get("controller", {})
-    if ctrl.get("force_clamped_samples"):
+    act = summary.get("actuator", {})
+    if act.get("model") != "HydraulicActuator" and act.get("clamped_samples"):
         out.append(f"The actuator force reached its capacity of {cfg.actuator.force_capacity_n:.0f} N "
-                   f"on {ctrl['force_clamped_samples']} samples.")
+                   f"on {act['clamped_samples']} samples.")
     if ctrl.get("saturated_samples"):
         out.append(f"The valve command saturated on {ctrl['saturated_samples']} samples.")
-    act = summary.get("actuator", {})
     for key, what in (("spool_saturated_samples", "the servo-valve spool sat at its travel"),
                       ("out_of_stroke_samples", "the piston was outside the cylinder")):
         if act.get(key):
@@ -109,7 +114,10 @@ def write_report(cfg, summary: dict, folder) -> Path:
               "|---|---|---|---|"]
     lines += [f"| {f['floor']} | {f['displacement']:.3f} | {f['velocity']:.3f} | "
               f"{f['acceleration']:.3f} |" for f in floors]
-    lines += ["", "## Figures", ""]
+    from sstt_mj.plan import report_section   # the plan's section: demands against limits
+
+    lines += [""] + report_section(cfg, summary, folder)
+    lines += ["## Figures", ""]
     for name, caption in FIGURES:
         if (folder / name).exists():
             lines += [f"### {caption}", "", f"![{caption}]({name})", ""]

@@ -1,4 +1,5 @@
-"""Writing a run folder: configuration, time histories, summary, figures, replay and report.
+"""Writing a run folder: configuration, time histories, summary, figures, replay and report;
+and the markers that make a folder survive a kill.
 
 A run folder holds (file names in :mod:`sstt_mj.outputs.files`)
 
@@ -8,7 +9,8 @@ A run folder holds (file names in :mod:`sstt_mj.outputs.files`)
     Compressed NumPy archive of every time history (``np.load``); entire-structure arrays
     carry the prefix ``entire_``. Units SI; floors bottom first.
 ``summary.json``
-    The metrics (see :mod:`sstt_mj.metrics`) and what the motion demands of the table.
+    The metrics (see :mod:`sstt_mj.metrics`), what the motion demands of the table, the
+    run's ``status`` (:mod:`sstt_mj.outputs.status`) and ``limits_exceeded``.
 ``*.png``
     Interface force, top-floor responses (like the paper's Fig. 6), stroke, ground motion;
     ``hysteresis.png`` (force-drift loop per yielding story) when a story yields.
@@ -16,35 +18,222 @@ A run folder holds (file names in :mod:`sstt_mj.outputs.files`)
     The rerun replay (see :mod:`sstt_mj.outputs.replay`), unless switched off.
 ``report.md``
     The configuration in words, warnings, the summary and the figures.
+``sstt-run.json``
+    The run-folder marker: ``--overwrite`` clears a folder only when it carries it.
+``INCOMPLETE``
+    Present from the start of a run until its folder is complete (the last step of
+    :func:`write_run` removes it). A run that is killed or fails leaves it, saying how far
+    the run got; ``histories.npz`` then holds the histories of the last checkpoint
+    (:func:`checkpoint`, every ~10 s of wall time), uncompressed and without the
+    entire-structure arrays, and there is no ``summary.json``.
+
+The lifecycle, as ``sstt run`` drives it: :func:`prepare` (before simulating: checks
+``--out``, clears an old run folder with ``overwrite``, writes the markers and the
+configuration), :func:`checkpoint` while running, :func:`write_run` at the end
+(``summary.json`` last of the files, then ``INCOMPLETE`` removed), or :func:`mark_failed`
+when the run raised. :func:`check_complete` is what ``sstt replay`` and ``sstt render``
+ask before reading a folder.
 
 Every file is written atomically (:func:`sstt_mj.outputs.files.atomic_path`).
 """
 
 from __future__ import annotations
 
+import datetime as _dt
+import json
+import shutil
+import zipfile
 from pathlib import Path
 
-from sstt_mj.outputs import files, plots
-from sstt_mj.outputs.replay import write_recording
-from sstt_mj.outputs.report import write_report
+from sstt_mj.config import ConfigError
+from sstt_mj.outputs import files
+
+FIGURE_FILES = ("interface_force.png", "top_floor.png", "stroke.png", "ground_motion.png",
+                "hysteresis.png")
+"""The figures :func:`sstt_mj.outputs.plots.all_figures` may write."""
+
+
+class RunFolderError(ConfigError):
+    """A run folder that cannot be written (``--out``) or read (incomplete, damaged)."""
+
+
+def _now() -> str:
+    return _dt.datetime.now().astimezone().isoformat(timespec="seconds")
+
+
+def _write_incomplete(folder: Path, lines: list[str]) -> None:
+    files.write_text(folder / files.INCOMPLETE, "\n".join(lines) + "\n")
+
+
+def prepare(folder, overwrite: bool = False, config=None) -> Path:
+    """Make ``folder`` ready for a run, before anything is simulated.
+
+    ``folder`` may be missing (it is created, with its parents) or an empty directory. A
+    non-empty one needs ``overwrite`` and must carry the run-folder marker: its contents
+    are then removed. Anything else (a file, a user's own folder, a folder that cannot be
+    written) raises :class:`RunFolderError` naming the path. Writes the marker,
+    ``INCOMPLETE`` and, when ``config`` (a :class:`~sstt_mj.config.RunConfig`) is given,
+    ``config.toml``. Returns the folder.
+    """
+    folder = Path(folder).expanduser().absolute()
+    if folder.exists() and not folder.is_dir():
+        raise RunFolderError(f"--out {folder}: is a file, not a folder; choose another "
+                             "--out")
+    if folder.is_dir() and any(folder.iterdir()):
+        if not (folder / files.MARKER).is_file():
+            raise RunFolderError(
+                f"--out {folder}: the folder exists, is not empty and is not a run folder "
+                f"(no {files.MARKER} marker); sstt never clears it, even with --overwrite: "
+                "choose another --out")
+        if not overwrite:
+            raise RunFolderError(f"--out {folder}: a run folder is already there; "
+                                 "--overwrite replaces it, or choose another --out")
+        for entry in folder.iterdir():
+            try:
+                if entry.is_dir() and not entry.is_symlink():
+                    shutil.rmtree(entry)
+                else:
+                    entry.unlink()
+            except OSError as exc:
+                raise RunFolderError(f"--out {folder}: cannot clear {entry}: "
+                                     f"{exc.strerror or exc}") from None
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        files.write_text(folder / files.MARKER, json.dumps(
+            {"made_by": "sstt run", "created": _now()}) + "\n")
+        _write_incomplete(folder, [
+            f"This run folder is incomplete: the run started at {_now()} and has not "
+            "finished (it is running, or it was killed).",
+            "histories.npz, once there, holds the steps checkpointed so far."])
+        if config is not None:
+            files.write_text(folder / files.CONFIG, config.to_toml())
+    except OSError as exc:
+        raise RunFolderError(f"--out {folder}: cannot write there: "
+                             f"{exc.strerror or exc}") from None
+    return folder
+
+
+def checkpoint(folder, H, steps: int) -> None:
+    """Save the histories of the first ``steps`` structural steps (``H`` a
+    :class:`~sstt_mj.coupling.loop.Histories`) into ``folder``'s ``histories.npz``,
+    atomically and uncompressed (cheap: tens of milliseconds for a long record), and say
+    in ``INCOMPLETE`` how far the run got."""
+    folder = Path(folder)
+    files.write_histories(folder, H.truncated(steps).as_arrays(), compressed=False)
+    _write_incomplete(folder, [
+        f"This run folder is incomplete: the run has not finished (it is running, or it "
+        f"was killed). Last checkpoint at {_now()}:",
+        f"steps_recorded = {steps}",
+        f"time_s = {float(H.t[steps]):.6g}",
+        f"histories.npz holds the histories up to t = {float(H.t[steps]):.6g} s "
+        "(no entire-structure arrays yet)."])
+
+
+def mark_failed(folder, error: BaseException) -> None:
+    """Say in ``folder``'s ``INCOMPLETE`` that the run failed, and why (the folder keeps
+    its last checkpoint). Never raises: it runs while another error is on its way."""
+    folder = Path(folder)
+    try:
+        old = (folder / files.INCOMPLETE).read_text().splitlines()
+    except OSError:
+        old = []
+    try:
+        _write_incomplete(folder, [f"This run folder is incomplete: the run failed at "
+                                   f"{_now()}: {type(error).__name__}: {error}"]
+                          + [line for line in old if "=" in line])
+    except OSError:
+        pass
 
 
 def write_run(result, folder, recording: bool = True) -> Path:
     """Write everything of a run (a :class:`sstt_mj.assemble.RunResult`) into ``folder``.
 
-    ``recording=False`` skips ``recording.rrd``. Returns the folder.
+    ``recording=False`` skips ``recording.rrd``. A folder :func:`prepare` did not make
+    gets ``INCOMPLETE`` here, and the run-folder marker when it was empty (files of an
+    earlier run under the same names are replaced or removed). ``summary.json`` is the last file written and ``INCOMPLETE`` is removed
+    after it, so a folder with a summary and no ``INCOMPLETE`` is complete. Returns the
+    folder.
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
+    if not any(folder.iterdir()):
+        files.write_text(folder / files.MARKER, json.dumps(
+            {"made_by": "sstt run", "created": _now()}) + "\n")
+    if not (folder / files.INCOMPLETE).exists():
+        _write_incomplete(folder, ["This run folder is incomplete: its files are being "
+                                   "written (or the writing was killed)."])
+    for name in (files.SUMMARY, files.RECORDING, files.REPORT) + FIGURE_FILES:
+        (folder / name).unlink(missing_ok=True)
+    from sstt_mj.outputs import plots
+    from sstt_mj.outputs.replay import write_recording
+    from sstt_mj.outputs.report import write_report
+
     files.write_text(folder / files.CONFIG, result.config.to_toml())
     arrays = result.histories.as_arrays()
     E = result.entire
     arrays.update(entire_u=E.u, entire_v=E.v, entire_a_abs=E.a_abs,
                   entire_story_shear=E.story_shear)
     files.write_histories(folder, arrays)
-    files.write_summary(folder, result.summary)
     plots.all_figures(result, folder)
     if recording:
         write_recording(result.config, arrays, result.summary, folder / files.RECORDING)
     write_report(result.config, result.summary, folder)
+    files.write_summary(folder, result.summary)
+    (folder / files.INCOMPLETE).unlink()
     return folder
+
+
+def check_complete(folder, need: tuple[str, ...] = ()) -> Path:
+    """``folder`` as a complete, readable run folder, else :class:`RunFolderError`
+    saying what is wrong: not a folder, ``INCOMPLETE`` there (its first lines quoted), no
+    readable ``summary.json``, a file of ``need`` missing, or a ``histories.npz`` (when
+    needed) that cannot be read. Returns the folder."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise RunFolderError(f"{folder}: not a run folder ("
+                             + ("a file)" if folder.exists() else "no such folder)"))
+    marker = folder / files.INCOMPLETE
+    if marker.exists():
+        try:
+            said = " ".join(marker.read_text().split())
+        except OSError:
+            said = ""
+        raise RunFolderError(f"{folder}: incomplete run folder (the run was killed, failed "
+                             f"or is still running; {marker}: {said[:300]})")
+    try:
+        files.load_summary(folder)
+    except FileNotFoundError:
+        raise RunFolderError(f"{folder}: not a complete run folder (no "
+                             f"{files.SUMMARY})") from None
+    except (OSError, ValueError) as exc:
+        raise RunFolderError(f"{folder / files.SUMMARY}: damaged ({exc})") from None
+    for name in need:
+        if not (folder / name).is_file():
+            raise RunFolderError(f"{folder}: no {name} in this run folder")
+    if files.HISTORIES in need:
+        try:
+            files.load_histories(folder)
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+            raise RunFolderError(f"{folder / files.HISTORIES}: damaged, cannot be read "
+                                 f"({exc})") from None
+    return folder
+
+
+def check_recording(path) -> Path:
+    """``path`` as a readable rerun recording, else :class:`RunFolderError` (a truncated
+    or foreign ``recording.rrd``: rerun's reader refuses it, reading only its footer for a
+    whole file). Returns the path."""
+    import warnings
+
+    import rerun.chunk as rc
+
+    path = Path(path)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            rc.RrdReader(str(path)).store()
+    except (RuntimeError, OSError, ValueError) as exc:
+        raise RunFolderError(f"{path}: damaged recording, cannot be read ({exc}); "
+                             "re-run, or rebuild it with "
+                             "sstt_mj.outputs.replay.write_run_recording") from None
+    return path

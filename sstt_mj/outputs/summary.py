@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from sstt_mj.outputs import status
+
 
 def summary_table(summary: dict) -> str:
     """The summary of :func:`sstt_mj.metrics.summarize` (plus motion and status) as text."""
@@ -11,8 +13,14 @@ def summary_table(summary: dict) -> str:
     st = summary["stroke"]
     m = summary["motion"]
     rows = []
-    if summary.get("status") == "unstable":
+    if summary.get("status") == status.UNSTABLE:
         rows.append(("STATUS", f"UNSTABLE, stopped at t = {summary['unstable_at_s']:.3f} s"))
+    elif summary.get("status") == status.LIMITS_EXCEEDED:
+        names = ", ".join(f"{e['name']} ({e['number']} {e['unit']})"
+                          for e in summary.get("limits_exceeded", []))
+        rows.append(("STATUS", f"LIMITS EXCEEDED: {names}"))
+    elif "status" in summary:
+        rows.append(("status", summary["status"]))
     rows += [
         ("motion", f"{m['name']} x {m['scale_factor']:.4f} (PGA {m['pga_g']:.3f} g, "
                    f"{m['duration_s']:.1f} s)"),
