@@ -98,8 +98,12 @@ def test_local_pool_and_dask_cluster_give_the_same_table(tmp_path):
     assert cmd_sweep(args(spec, tmp_path / "local", "--workers", "2")) == 0
     assert cmd_sweep(args(spec, tmp_path / "dask", "--workers", "2", "--dask")) == 0
     a, b = (pd.read_parquet(tmp_path / d / "results.parquet").sort_values("point_id")
-            .drop(columns="wall_time_s").reset_index(drop=True) for d in ("local", "dask"))
-    assert len(a) == 4 and (a["status"] == "ok").all()
+            .drop(columns=["wall_time_s", "attempts"]).reset_index(drop=True)
+            for d in ("local", "dask"))  # attempts: the local pool's count, not Dask's
+    # 40 and 80 kg on the embedded motion at 0.5 g pass the 78 mm stroke: completed,
+    # "limits exceeded" (summary["status"] of the run)
+    assert len(a) == 4 and (a["status"] == "limits exceeded").all()
+    assert a["limits"].str.contains("stroke").all() and a["reason"].str.contains("mm").all()
     assert set(a["cms.mass_kg"]) == {40.0, 80.0}
     pd.testing.assert_frame_equal(a, b)
     for d in ("local", "dask"):
@@ -134,7 +138,8 @@ motion = { duration_s = 5.0 }
     report = run_sweep(spec, out, workers=1, progress=False, log=lambda *_: None)
     assert report.skipped == len(before) and report.ran == 6 - len(before)
     df = pd.read_parquet(out / "results.parquet")
-    assert len(df) == 6 and df["point_id"].is_unique and (df["status"] == "ok").all()
+    assert len(df) == 6 and df["point_id"].is_unique
+    assert df["status"].isin(["ok", "limits exceeded"]).all()  # light masses: stroke
     assert sorted(df["cms.mass_kg"]) == [30.0, 50.0, 70.0, 90.0, 110.0, 130.0]
     for name, mtime in before.items():  # finished before the kill: not run again
         assert (out / "parts" / name).stat().st_mtime_ns == mtime
@@ -153,13 +158,14 @@ motion = {{ duration_s = 3.0 }}
 """)
     out = tmp_path / "out"
     report = run_sweep(spec, out, workers=2, progress=False, log=lambda *_: None)
-    assert report.counts == {"ok": 2, "unstable": 3, "error": 0}
+    # completed, with the stroke beyond 78 mm at 40/80 kg on the embedded motion
+    assert report.counts == {"ok": 0, "limits exceeded": 2, "unstable": 3, "error": 0}
     df = pd.read_parquet(out / "results.parquet")
     bad = df[df["status"] == "unstable"]
     assert set(bad["interface.added_delay_s"]) == {0.0, 0.08} and len(bad) == 3
     assert (bad["unstable_time_s"] > 0).all() and bad["error"].str.contains("diverged").all()
     assert bad["top_rms_disp_pct"].isna().all()
-    ok = df[df["status"] == "ok"]
+    ok = df[df["status"] == "limits exceeded"]
     assert (ok["interface.added_delay_s"] == 0.0).all() and (ok["top_rms_disp_pct"] > 0).all()
     assert (ok["stroke_limit_mm"] == 78.0).all() and ok["motion_name"].notna().all()
     assert [p.name for p in report.maps] == ["map_rms.png", "map_stroke.png"]

@@ -17,7 +17,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     """Add the ``sweep`` subcommand to an argparse ``subparsers`` object."""
     p = subparsers.add_parser("sweep", help="run a parameter study from a TOML spec",
                               description="Run every point of a sweep spec; resumable.")
-    p.add_argument("spec", type=Path, help="sweep spec (TOML: [base], [grid], [[points]])")
+    p.add_argument("spec", type=Path,
+                   help="sweep spec (TOML: [base], [grid], [sample], [[points]])")
     p.add_argument("--out", type=Path, help="output folder (default: runs/sweep_<spec stem>)")
     p.add_argument("--workers", type=int, default=None,
                    help="worker processes (default: os.cpu_count())")
@@ -28,14 +29,20 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--retry-errors", action="store_true",
                    help="run again the points recorded with status 'error'")
     p.add_argument("--map", metavar="X,Y", help="the two swept fields of the maps")
+    p.add_argument("--yes", action="store_true",
+                   help="run a spec of more than 10,000 points (refused without it)")
+    p.add_argument("--strict", action="store_true",
+                   help="exit non-zero also when a point is unstable (3) or exceeded the "
+                        "rig's limits (1)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_sweep)
     return p
 
 
 def cmd_sweep(a) -> int:
-    """Run ``sstt sweep``; 0 when every point is recorded (whatever its status), 2 on a
-    bad spec or option, 130 when interrupted (finished runs are kept)."""
+    """Run ``sstt sweep``. Exit code: 2 on a bad spec or option, or when any point's
+    status is "error"; with ``--strict`` 3 when any point is "unstable", else 1 when any
+    is "limits exceeded"; else 0; 130 when interrupted (finished runs are kept)."""
     from sstt_mj.sweep.runner import SweepError, run_sweep
 
     try:
@@ -46,8 +53,9 @@ def cmd_sweep(a) -> int:
                 raise SweepError(f"--map {a.map!r}: give two fields, 'x_field,y_field'")
         if a.workers is not None and a.workers < 1:
             raise SweepError(f"--workers {a.workers}: must be >= 1")
-        run_sweep(a.spec, a.out, a.workers, "dask" if a.dask else "local",
-                  a.scheduler, a.retry_errors, map_fields, progress=not a.quiet)
+        report = run_sweep(a.spec, a.out, a.workers, "dask" if a.dask else "local",
+                           a.scheduler, a.retry_errors, map_fields, progress=not a.quiet,
+                           yes=a.yes)
     except ConfigError as exc:
         print(f"sstt: error: {exc}", file=sys.stderr)
         return 2
@@ -55,4 +63,11 @@ def cmd_sweep(a) -> int:
         print("sstt sweep: interrupted; finished runs are kept, run again to resume",
               file=sys.stderr)
         return 130
-    return 0
+    code = report.exit_code(a.strict)
+    if code:
+        print(f"sstt sweep: exit {code}: "
+              + ("a point ended in error (--retry-errors runs them again)"
+                 if report.counts.get("error") else
+                 "--strict and a point ended unstable or beyond the rig's limits"),
+              file=sys.stderr)
+    return code

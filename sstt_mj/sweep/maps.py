@@ -5,7 +5,12 @@
 cell is a point where the run went unstable, a cell marked "error" failed, and a red
 outline marks a point whose stroke exceeds the actuator's limit (infeasible on the rig)
 and "F sat." a point where the actuator reached its force capacity without diverging.
-When the sweep has other axes too, a cell shows the worst case over them.
+When the sweep has other axes too, a cell shows the worst case over them. A run whose
+status is "limits exceeded" completed: its value is shown, with its marks.
+
+``box_metrics.png`` (:func:`make_boxplots`) shows a random sweep's ``[sample]`` draws: the
+top-floor RMS error and J1-J3, one box per grid group (e.g. per compensator), every draw as
+a dot, the worst one ringed, and the count of unstable and failed draws under each box.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 from sstt_mj.outputs import files as _files
+from sstt_mj.outputs.status import ERROR, LIMITS_EXCEEDED, OK, UNSTABLE
 
 LABELS = {
     "top_rms_disp_pct": "top-floor displacement RMS error [%]",
@@ -44,7 +50,8 @@ def cell_table(df: pd.DataFrame, x: str, y: str, metric: str) -> dict:
     Returns
     -------
     dict
-        ``xs``, ``ys`` (sorted values), ``value`` (worst ``metric`` of the cell's ok runs,
+        ``xs``, ``ys`` (sorted values), ``value`` (worst ``metric`` of the cell's completed
+        runs, status "ok" or "limits exceeded";
         NaN if none), ``unstable``, ``error``, ``beyond`` (stroke > limit) and
         ``saturated`` (force capacity reached) boolean arrays
         of shape (len(ys), len(xs)), ``per_cell`` (most runs in one cell) and ``limit``.
@@ -62,8 +69,8 @@ def cell_table(df: pd.DataFrame, x: str, y: str, metric: str) -> dict:
     for (xv, yv), g in df.groupby([x, y]):
         j, i = np.searchsorted(xs, xv), np.searchsorted(ys, yv)
         per_cell = max(per_cell, len(g))
-        ok = g[g["status"] == "ok"]
-        unstable[i, j] = (g["status"] == "unstable").any()
+        ok = g[g["status"].isin([OK, LIMITS_EXCEEDED])]
+        unstable[i, j] = (g["status"] == UNSTABLE).any()
         error[i, j] = ok.empty and not unstable[i, j]
         if not ok.empty:
             value[i, j] = ok[metric].max()
@@ -161,3 +168,83 @@ def make_maps(results_parquet, out_dir, x: str, y: str, metric: str | None = Non
         cells = cell_table(df, x, y, col)
         paths.append(_draw(cells, x, y, LABELS.get(col, col), title, out_dir / name))
     return paths
+
+
+BOX_METRICS = ("top_rms_disp_pct", "J1_ms", "J2_pct", "J3_pct")
+
+
+def make_boxplots(results_parquet, out_dir, by: list[str], metrics=BOX_METRICS,
+                  name: str = "box_metrics.png") -> Path:
+    """Box plots of a random sweep's metrics, one box per group of the grid keys ``by``.
+
+    Parameters
+    ----------
+    results_parquet : str or pathlib.Path
+        A sweep's ``results.parquet`` with a ``draw`` column (rows without a draw, the
+        ``[[points]]``, are left out).
+    out_dir : str or pathlib.Path
+        Folder of the PNG.
+    by : list of str
+        The grid keys whose values make the groups (empty: one box of all draws).
+    metrics : sequence of str
+        One panel per result column.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    df = pd.read_parquet(results_parquet)
+    if "draw" in df:
+        df = df[df["draw"].notna()]
+    groups = ([("all draws", df)] if not by else
+              [(", ".join(str(v) for v in (k if isinstance(k, tuple) else (k,))), g)
+               for k, g in df.groupby(by, sort=False, dropna=False)])
+    ncol = 2 if len(metrics) > 1 else 1
+    nrow = -(-len(metrics) // ncol)
+    fig, axes = plt.subplots(nrow, ncol, squeeze=False, layout="constrained",
+                             figsize=(max(6.0, 1.3 * len(groups) * ncol + 2.0), 3.4 * nrow))
+    rng = np.random.default_rng(0)  # jitter of the dots only
+    for ax, metric in zip(axes.flat, metrics):
+        data, labels = [], []
+        for label, g in groups:
+            done = g[g["status"].isin([OK, LIMITS_EXCEEDED])]
+            v = pd.to_numeric(done[metric], errors="coerce").dropna().to_numpy()
+            data.append(v)
+            bad = [f"{(g['status'] == s).sum()} {s}" for s in (UNSTABLE, ERROR)
+                   if (g["status"] == s).any()]
+            labels.append(label + (f"\n({', '.join(bad)})" if bad else ""))
+        pos = np.arange(1, len(data) + 1)
+        filled = [i for i, v in enumerate(data) if len(v)]
+        if filled:
+            ax.boxplot([data[i] for i in filled], positions=pos[filled], widths=0.55,
+                       whis=(5, 95), showfliers=False, medianprops={"color": "C1"})
+        for i, v in enumerate(data):
+            if not len(v):
+                ax.text(pos[i], 0.5, "no completed\ndraw", transform=ax.get_xaxis_transform(),
+                        ha="center", va="center", fontsize=8, color="red")
+                continue
+            ax.plot(pos[i] + rng.uniform(-0.12, 0.12, len(v)), v, ".", color="C0",
+                    alpha=0.6, ms=4)
+            w = int(np.argmax(np.abs(v) if metric == "J1_ms" else v))
+            ax.plot(pos[i], v[w], "o", mfc="none", mec="red", ms=9)
+        ax.set_xticks(pos, labels, fontsize=8)
+        ax.set_xlim(0.4, len(data) + 0.6)
+        ax.set_ylabel(LABELS.get(metric, metric), fontsize=8)
+        ax.grid(axis="y", alpha=0.3)
+    for ax in list(axes.flat)[len(metrics):]:
+        ax.set_visible(False)
+    n = int(df["draw"].nunique()) if "draw" in df else len(df)
+    fig.suptitle(f"{n} random draws per group (box: quartiles, whiskers: 5-95 %, "
+                 f"red ring: worst){' by ' + ', '.join(by) if by else ''}", fontsize=9)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / name
+    with _files.atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    return path
