@@ -219,11 +219,11 @@ def reference_response(cfg, building, ground_accel, comp=None):
     from sstt_mj.structure.entire import entire_response
 
     c, it, i = cfg.computational, cfg.integration, cfg.structure.split_floor
+    if comp is not None and hasattr(comp, "close"):
+        comp.close()   # the test is over: free OpenSees' one domain of this process
     if c.engine == "opensees" and c.opensees_model:
         from sstt_mj.structure.opensees_backend import user_entire_response
 
-        if comp is not None and hasattr(comp, "close"):
-            comp.close()
         return user_entire_response(cfg, building, ground_accel)
     if c.engine != "opensees" and c.matrices_file:
         from sstt_mj.structure.matrices import assembled_entire_response
