@@ -363,8 +363,12 @@ def limits_exceeded(summary: dict, H: Histories, stroke_limit_m: float,
 
 
 def run(cfg: RunConfig, progress=None, keep_unstable: bool = False,
-        checkpoint=None, checkpoint_every_s: float = 10.0) -> RunResult:
+        checkpoint=None, checkpoint_every_s: float = 10.0, controller=None) -> RunResult:
     """Run the entire-structure reference and the substructured test; summarise them.
+
+    ``controller``: an object with ``step(reference, measurement) -> command`` (and
+    ``reset()``) run in place of the configured force controller (the Python API's
+    custom controller, ``sstt_mj.run(cfg, controller=...)``).
 
     ``summary["status"]`` (:mod:`sstt_mj.outputs.status`) is ``"limits exceeded"`` when
     :func:`limits_exceeded` names any limit (listed in ``summary["limits_exceeded"]``,
@@ -383,6 +387,11 @@ def run(cfg: RunConfig, progress=None, keep_unstable: bool = False,
     it = cfg.integration
     ag_fast = physics_samples(motion, it.dt_s, it.substeps)
     loop = build_loop(cfg, building)
+    if controller is not None:
+        from controllers.controller_file import ClassController
+
+        loop.force_loop.controller = ClassController(
+            controller, getattr(controller, "name", None) or type(controller).__name__)
     status = {"status": run_status.OK}
     try:
         H = loop.run(ag_fast, it.dt_s, progress=progress, checkpoint=checkpoint,

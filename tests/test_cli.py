@@ -92,7 +92,7 @@ def test_an_unstable_run_keeps_what_it_recorded(tmp_path, capsys):
 
 # ---- one command line ---------------------------------------------------------------------------
 COMMANDS = {"run", "replay", "render", "sweep", "design", "identify", "rig-emulator", "host",
-            "export-c", "force-test", "rig-frf", "fit-actuator"}
+            "export-c", "force-test", "rig-frf", "fit-actuator", "plan"}
 
 
 def _subcommands():

@@ -14,6 +14,7 @@ module         commands
 ``bridge``     ``rig-emulator``, ``host``, ``export-c``: the hardware bridge
 ``lab``        ``force-test``, ``rig-frf``: experiments on the MuJoCo rig
 ``actuator``   ``fit-actuator``: the hydraulic actuator's parameters from a transfer function
+``plan``       ``plan``: the feasibility plan of a test (demands against limits, remedies)
 =============  ===============================================================
 
 A user error (bad option value, missing or malformed file) prints ``sstt: error: ...``
@@ -28,13 +29,13 @@ import sys
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering; before mujoco is imported
 
-from sstt_mj.cli import (actuator, bridge, design, identify, lab, outputs, run,  # noqa: E402
-                         sweep)
+from sstt_mj.cli import (actuator, bridge, design, identify, lab, outputs, plan,  # noqa: E402
+                         run, sweep)
 from sstt_mj.config import ConfigError  # noqa: E402
 from sstt_mj.coupling.loop import UnstableRunError  # noqa: E402
 from sstt_mj.motion.records import GroundMotionError  # noqa: E402
 
-GROUPS = (run, outputs, sweep, design, identify, bridge, lab, actuator)
+GROUPS = (run, outputs, sweep, design, identify, bridge, lab, actuator, plan)
 
 
 def parser() -> argparse.ArgumentParser:
