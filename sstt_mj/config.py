@@ -88,6 +88,16 @@ class StructureConfig:
     bouc_wen_beta: tuple[float, ...] = ()
     """Bouc-Wen beta of story j, in [0, 1] (gamma = 1 - beta; 0.5 unloads with the initial
     stiffness); empty: 0.5. Needs yield_drift_m."""
+    bouc_wen_delta_nu: tuple[float, ...] = ()
+    """Baber-Noori strength degradation of story j [-], >= 0: nu = 1 + delta_nu e with e
+    the story's hysteretic energy over k0 x_y^2; empty: 0 (none). Needs yield_drift_m."""
+    bouc_wen_delta_eta: tuple[float, ...] = ()
+    """Baber-Noori stiffness degradation of story j [-], >= 0: eta = 1 + delta_eta e;
+    empty: 0 (none). Needs yield_drift_m."""
+    bouc_wen_integration: str = "backward_euler"
+    """The update of the Bouc-Wen z over a drift increment, in every yielding story:
+    "backward_euler" (first order, as OpenSees' BoucWen) or "trapezoidal" (second
+    order)."""
 
     def yielding(self) -> tuple:
         """Per story a :class:`~sstt_mj.structure.bouc_wen.BoucWen` or None (elastic);
@@ -103,7 +113,9 @@ class StructureConfig:
                 continue
             pick = lambda values, default: values[j] if values else default  # noqa: E731
             out.append(BoucWen(xy, pick(self.post_yield_ratio, 0.1),
-                               pick(self.bouc_wen_n, 1.0), pick(self.bouc_wen_beta, 0.5)))
+                               pick(self.bouc_wen_n, 1.0), pick(self.bouc_wen_beta, 0.5),
+                               pick(self.bouc_wen_delta_nu, 0.0),
+                               pick(self.bouc_wen_delta_eta, 0.0), self.bouc_wen_integration))
         return tuple(out)
 
     def validate(self) -> None:
@@ -140,7 +152,9 @@ class StructureConfig:
                 ("yield_drift_m", lambda v: v >= 0, ">= 0 (0: an elastic story)"),
                 ("post_yield_ratio", lambda v: 0 <= v < 1, "in [0, 1)"),
                 ("bouc_wen_n", lambda v: v >= 1, ">= 1"),
-                ("bouc_wen_beta", lambda v: 0 <= v <= 1, "in [0, 1]")):
+                ("bouc_wen_beta", lambda v: 0 <= v <= 1, "in [0, 1]"),
+                ("bouc_wen_delta_nu", lambda v: v >= 0, ">= 0"),
+                ("bouc_wen_delta_eta", lambda v: v >= 0, ">= 0")):
             values = getattr(self, key)
             if not values:
                 continue
@@ -152,6 +166,9 @@ class StructureConfig:
             for j, v in enumerate(values):
                 _check(math.isfinite(v) and ok(v), f"{w}.{key}[{j}]",
                        f"must be {what} and finite, got {v:g} (story {j + 1})")
+        integrations = ("backward_euler", "trapezoidal")  # sstt_mj.structure.bouc_wen
+        _check(self.bouc_wen_integration in integrations, f"{w}.bouc_wen_integration",
+               f"must be one of {integrations}, got {self.bouc_wen_integration!r}")
 
 
 @dataclass(frozen=True)

@@ -215,8 +215,25 @@ def test_configuration_is_validated_naming_key_and_index():
                                   "post_yield_ratio": [0.05] * 6})
     assert cfg.structure.yielding() == (BoucWen(0.01, 0.05, 1.0, 0.5),) + (None,) * 5
     assert RunConfig().structure.yielding() == ()
-    with pytest.raises(ConfigError, match=r"structure\.yield_drift_m.*MuJoCo"):
-        assemble.building_from(cfg.replace(rig={"kind": "mujoco"}))
+    assert assemble.building_from(cfg.replace(rig={"kind": "mujoco"})).yielding  # taken
+    with pytest.raises(ConfigError, match=r"structure\.bouc_wen_delta_nu\[1\].*>= 0"):
+        base.replace(structure={"yield_drift_m": [0.01] * 6,
+                                "bouc_wen_delta_nu": [0, -0.1, 0, 0, 0, 0]})
+    with pytest.raises(ConfigError, match=r"structure\.bouc_wen_delta_eta.*one value per"):
+        base.replace(structure={"yield_drift_m": [0.01] * 6, "bouc_wen_delta_eta": [0.1]})
+    with pytest.raises(ConfigError, match=r"structure\.bouc_wen_delta_eta.*needs yield_drift"):
+        base.replace(structure={"bouc_wen_delta_eta": [0.1] * 6})
+    with pytest.raises(ConfigError, match=r"structure\.bouc_wen_integration.*'rk4'"):
+        base.replace(structure={"bouc_wen_integration": "rk4"})
+    deg = cfg.replace(structure={"bouc_wen_delta_nu": [0.2] * 6,
+                                 "bouc_wen_delta_eta": [0.1] + [0] * 5,
+                                 "bouc_wen_integration": "trapezoidal"})
+    assert deg.structure.yielding()[0] == BoucWen(0.01, 0.05, 1.0, 0.5, 0.2, 0.1,
+                                                  "trapezoidal")
+    with pytest.raises(ValueError, match="BoucWen.delta_eta"):
+        BoucWen(0.01, delta_eta=-1.0)
+    with pytest.raises(ValueError, match="BoucWen.integration"):
+        BoucWen(0.01, integration="rk4")
     with pytest.raises(ValueError, match=r"yielding\[1\]"):
         ShearBuilding(yielding=(None, 0.01) + (None,) * 4)
     with pytest.raises(ValueError, match="BoucWen.n"):

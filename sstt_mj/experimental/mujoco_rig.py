@@ -52,6 +52,7 @@ from sstt_mj.experimental.assets import mjcf_dir
 from sstt_mj.experimental.interface import RigSample
 from sstt_mj.experimental.rig_options import LOAD_CELL_POSITIONS, MuJoCoRigOptions  # noqa: F401
 from sstt_mj.experimental.table import IdealTable, ServoTable
+from sstt_mj.structure.bouc_wen import SampledStories
 from sstt_mj.structure.building import ShearBuilding
 
 RIG_XML = "rig.xml"
@@ -128,11 +129,14 @@ def build_spec(building: ShearBuilding, split_floor: int, *, cms_mass: float,
         spec.geom(f"floor{j}_slab").mass = float(masses[j - 1])
     spec.geom("cms_block").mass = cms_mass
 
-    # stories: spring and dashpot of each story on its drift joint
+    # stories: spring and dashpot of each story on its drift joint; a yielding story's
+    # joint keeps its linear part alpha k0 (its hysteretic part is MuJoCoRig's applied force)
     k, c = building.stiffnesses, building.dashpots
     for j in range(1, n + 1):
         joint = spec.joint(f"story{j}")
-        joint.stiffness = [float(k[j - 1]), 0.0, 0.0]
+        p = building.story_yielding(j)
+        k_joint = float(k[j - 1]) if p is None else p.post_yield_ratio * float(k[j - 1])
+        joint.stiffness = [k_joint, 0.0, 0.0]
         joint.damping = [float(c[j - 1]), 0.0, 0.0]
     if building.mass_proportional_coefficient:
         _add_rayleigh_dashpots(spec, n, building)
@@ -355,6 +359,15 @@ class MuJoCoRig:
         self._story_q = d.qpos[q0[0]:q0[0] + n]
         self._story_v = d.qvel[v0[0]:v0[0] + n]
         self._sum_below = np.tril(np.ones((n, n)))
+        # yielding stories: their hysteretic forces on their joints (qfrc_applied)
+        yielding = [j for j in range(1, n + 1) if building.story_yielding(j) is not None]
+        self._stories = (SampledStories([building.stiffnesses[j - 1] for j in yielding],
+                                        [building.story_yielding(j) for j in yielding])
+                         if yielding else None)
+        self._yield_q = np.array([q0[j - 1] for j in yielding], dtype=int)
+        self._yield_v = np.array([v0[j - 1] for j in yielding], dtype=int)
+        self.yielding_stories = tuple(yielding)
+        self._applied = d.qfrc_applied
 
         # the table drive, from the mass matrix (constant for parallel slides)
         mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
@@ -362,7 +375,8 @@ class MuJoCoRig:
         M = np.zeros((m.nv, m.nv))
         mujoco.mj_fullM(m, d, M)
         if options.table == "ideal":
-            self.table = IdealTable(M, self._vt, self._vp, d.qfrc_passive, d.qfrc_bias)
+            self.table = IdealTable(M, self._vt, self._vp, d.qfrc_passive, d.qfrc_bias,
+                                    d.qfrc_applied if self._stories is not None else None)
         else:
             self.table = ServoTable(M[self._vt, self._vt], options.servo_bandwidth_hz,
                                     options.servo_damping_ratio, self.h, d.qvel, self._vt)
@@ -391,6 +405,8 @@ class MuJoCoRig:
         self._open = None
         self._steps, self._sampled_at = 0, -1
         self._seal = self._slab = 0.0
+        if self._stories is not None:
+            self._stories.reset()   # virgin stories at zero drift; qfrc_applied is reset
         mujoco.mj_forward(m, d)
         force0 = self.table.reset(float(a_g0))
         if force0 is not None:
@@ -433,6 +449,8 @@ class MuJoCoRig:
         ctrl[self._u_table] = self._table_force(table_accel, f, self._table_lvdt)
         if self._vm is not None:  # the mount force on the slab during this sample
             self._slab = -float(self._passive[self._vm])
+        if self._stories is not None:   # the hysteretic story forces at t_k, as the springs
+            self._applied[self._yield_v] = -self._stories.update(self._qpos[self._yield_q])
         mujoco.mj_step2(self.model, self.data)
         if self._friction:
             self._seal = self._seal_friction()
@@ -496,7 +514,15 @@ class MuJoCoRig:
                 "end_stops": self._stops, "end_stop_hits": len(ev),
                 "first_hit_time_s": ev[0]["time_s"] if ev else None,
                 "peak_stop_force_n": max((e["peak_force_n"] for e in ev), default=0.0),
-                "mujoco_warnings": self.warnings()}
+                "mujoco_warnings": self.warnings(),
+                **({"yielding": self._yielding_report()} if self._stories is not None else {})}
+
+    def _yielding_report(self) -> dict:
+        """The yielding stories as the rig integrated them (every physics sample)."""
+        rows = self._stories.report()
+        return {"stories": list(self.yielding_stories),
+                "peak_ductility": [r["peak_ductility"] for r in rows],
+                "hysteretic_energy_j": [r["hysteretic_energy_j"] for r in rows]}
 
     # ---- internals ----------------------------------------------------------------------------
     def _measure(self) -> None:

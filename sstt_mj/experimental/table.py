@@ -51,19 +51,22 @@ class IdealTable:
         Degrees of freedom of the table's and of the piston's slide.
     qfrc_passive, qfrc_bias : ndarray, shape (nv,)
         Views of ``MjData.qfrc_passive`` and ``MjData.qfrc_bias``.
+    qfrc_applied : ndarray, shape (nv,), optional
+        View of ``MjData.qfrc_applied`` when the rig applies forces there (the yielding
+        stories' hysteretic forces); None: no applied forces.
     """
 
     name = "ideal"
 
     def __init__(self, mass_matrix: np.ndarray, table_dof: int, piston_dof: int,
-                 qfrc_passive: np.ndarray, qfrc_bias: np.ndarray):
+                 qfrc_passive: np.ndarray, qfrc_bias: np.ndarray, qfrc_applied=None):
         e = np.zeros(len(mass_matrix))
         e[table_dof] = 1.0
         r = np.linalg.solve(mass_matrix, e)
         self._r_table, self._r_piston = float(r[table_dof]), float(r[piston_dof])
         # r is sparse (the table and the first story only): keep the nonzero entries
         self._r_nz = [(int(k), float(r[k])) for k in np.flatnonzero(r) if k != piston_dof]
-        self._passive, self._bias = qfrc_passive, qfrc_bias
+        self._passive, self._bias, self._applied = qfrc_passive, qfrc_bias, qfrc_applied
 
     def reset(self, a_g0: float) -> float:
         """The platen force at rest that gives the table the acceleration ``a_g0``."""
@@ -76,6 +79,9 @@ class IdealTable:
         free = -self._r_piston * interface_force
         for k, rk in self._r_nz:
             free += rk * (passive[k] - bias[k])
+        if self._applied is not None:
+            for k, rk in self._r_nz:
+                free += rk * self._applied[k]
         return (table_accel - free) / self._r_table
 
 

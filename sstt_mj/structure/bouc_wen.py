@@ -90,19 +90,35 @@ class BoucWen:
         Exponent (>= 1): the sharpness of the transition.
     beta : float
         Shape parameter, ``0 <= beta <= 1``; ``gamma = 1 - beta``.
+    delta_nu, delta_eta : float
+        Baber-Noori strength and stiffness degradation [-], >= 0: ``nu = 1 + delta_nu e``,
+        ``eta = 1 + delta_eta e`` with ``e`` the story's hysteretic energy over
+        ``k0 x_y^2`` (module docstring). 0 (the default): no degradation.
+    integration : {"backward_euler", "trapezoidal"}
+        The update of ``z`` over a drift increment (module docstring, "Integration of z"):
+        backward Euler (the default; first order, OpenSees' ``BoucWen``) or the trapezoidal
+        rule (second order).
     """
 
     yield_drift: float
     post_yield_ratio: float = 0.1
     n: float = 1.0
     beta: float = 0.5
+    delta_nu: float = 0.0
+    delta_eta: float = 0.0
+    integration: str = "backward_euler"
 
     def __post_init__(self) -> None:
+        if self.integration not in INTEGRATIONS:
+            raise ValueError(f"BoucWen.integration must be one of {tuple(INTEGRATIONS)}, "
+                             f"got {self.integration!r}")
         for name, ok, what in (
                 ("yield_drift", self.yield_drift > 0, "> 0"),
                 ("post_yield_ratio", 0 <= self.post_yield_ratio < 1, "in [0, 1)"),
                 ("n", self.n >= 1, ">= 1"),
-                ("beta", 0 <= self.beta <= 1, "in [0, 1]")):
+                ("beta", 0 <= self.beta <= 1, "in [0, 1]"),
+                ("delta_nu", self.delta_nu >= 0, ">= 0"),
+                ("delta_eta", self.delta_eta >= 0, ">= 0")):
             value = getattr(self, name)
             if not (math.isfinite(value) and ok):
                 raise ValueError(f"BoucWen.{name} must be finite and {what}, got {value!r}")
@@ -111,23 +127,60 @@ class BoucWen:
     def gamma(self) -> float:
         return 1.0 - self.beta
 
+    @property
+    def update(self):
+        """The update of ``z``: ``update(z0, dx, x_y, n, beta, gamma, nu, eta) -> (z1,
+        dz1/dx1)``."""
+        return INTEGRATIONS[self.integration]
+
+    @property
+    def degrading(self) -> bool:
+        """Strength or stiffness degrades with the hysteretic energy."""
+        return self.delta_nu > 0 or self.delta_eta > 0
+
+    def nu_eta(self, energy: float) -> tuple[float, float]:
+        """``(nu, eta)`` at the normalised hysteretic energy ``energy`` (``E_h / (k0
+        x_y^2)``); exactly ``(1.0, 1.0)`` without degradation."""
+        if not self.degrading:
+            return 1.0, 1.0
+        return 1.0 + self.delta_nu * energy, 1.0 + self.delta_eta * energy
+
+    def nu_eta_over(self, energy: float, z0: float, dx: float) -> tuple[float, float]:
+        """``(nu, eta)`` held over a drift increment ``dx`` from ``(z0, energy)``: of the
+        energy at its start for backward Euler (first order like the update), of the
+        energy predicted at its middle, ``energy + (1 - alpha) z0 dx / (2 x_y)``, for the
+        trapezoidal rule (second order); exactly ``(1.0, 1.0)`` without degradation."""
+        if not self.degrading:
+            return 1.0, 1.0
+        if self.integration == "trapezoidal":
+            energy = energy + 0.5 * self.energy_increment(z0, z0, dx)
+        return self.nu_eta(energy)
+
+    def energy_increment(self, z0: float, z1: float, dx: float) -> float:
+        """The normalised hysteretic energy of a drift increment ``dx`` over which ``z``
+        went from ``z0`` to ``z1``: ``(1 - alpha) (z0 + z1) / 2 dx / x_y`` (trapezoid)."""
+        return (1 - self.post_yield_ratio) * 0.5 * (z0 + z1) * dx / self.yield_drift
+
 
 def update_z(z0: float, dx: float, x_y: float, n: float, beta: float,
-             gamma: float) -> tuple[float, float]:
-    """Backward-Euler update of ``z`` over a drift increment ``dx`` (module docstring).
+             gamma: float, nu: float = 1.0, eta: float = 1.0) -> tuple[float, float]:
+    """Backward-Euler update of ``z`` over a drift increment ``dx`` (module docstring),
+    with the degradation factors ``nu``, ``eta`` held over the increment (1: none; the
+    arithmetic is then exactly that of the law without them).
 
     Returns ``(z1, dz1/dx1)`` [-, 1/m]."""
-    h = dx / x_y
+    h = dx / x_y / eta
+    z_env = nu ** (-1.0 / n)   # where the loading branch levels off (1 without degradation)
     if h > 0:
-        lo, hi = z0, max(z0, 1.0)
+        lo, hi = min(z0, z_env), max(z0, z_env)
     elif h < 0:
-        lo, hi = min(z0, -1.0), z0
+        lo, hi = min(z0, -z_env), max(z0, -z_env)
     else:
-        return z0, (1.0 - abs(z0) ** n * (gamma + beta)) / x_y
+        return z0, (1.0 - abs(z0) ** n * (gamma + beta) * nu) / (x_y * eta)
     z, tol = z0, 1e-15 * (abs(z0) + abs(h))
     for _ in range(100):
         az = abs(z)
-        psi = gamma + beta if h * z >= 0 else gamma - beta
+        psi = (gamma + beta if h * z >= 0 else gamma - beta) * nu
         azn = az ** n
         g = z - z0 - h * (1.0 - azn * psi)
         dg = 1.0 + h * n * az ** (n - 1) * math.copysign(psi, z)
@@ -140,9 +193,75 @@ def update_z(z0: float, dx: float, x_y: float, n: float, beta: float,
         zn = z - g / dg if dg > 0 else 0.5 * (lo + hi)
         z = zn if lo < zn < hi else 0.5 * (lo + hi)
     az = abs(z)
-    psi = gamma + beta if h * z >= 0 else gamma - beta
+    psi = (gamma + beta if h * z >= 0 else gamma - beta) * nu
     dg = 1.0 + h * n * az ** (n - 1) * math.copysign(psi, z)
-    return z, (1.0 - az ** n * psi) / (x_y * dg)
+    return z, (1.0 - az ** n * psi) / (x_y * eta * dg)
+
+
+def _trapezoid_z(z0: float, h: float, n: float, beta: float, gamma: float, nu: float,
+                 z_env: float):
+    """One trapezoidal sub-increment ``h = dx / (x_y eta)``: ``(z1, dz1/dz0, dz1/dh)``, or
+    None when the root is not in the bracket ``[z0, +-z_env]`` (the caller then takes
+    backward Euler)."""
+    def f(z):
+        return 1.0 - abs(z) ** n * (gamma + beta if h * z >= 0 else gamma - beta) * nu
+
+    half, f0 = 0.5 * h, f(z0)
+    target = z_env if h > 0 else -z_env
+    lo, hi = min(z0, target), max(z0, target)
+    if not (lo - z0 - half * (f0 + f(lo)) <= 0 <= hi - z0 - half * (f0 + f(hi))):
+        return None
+    z, tol = z0, 1e-15 * (abs(z0) + abs(h))
+    for _ in range(100):
+        az = abs(z)
+        psi = (gamma + beta if h * z >= 0 else gamma - beta) * nu
+        g = z - z0 - half * (f0 + 1.0 - az ** n * psi)
+        dg = 1.0 + half * n * az ** (n - 1) * math.copysign(psi, z)
+        if g > 0:
+            hi = z
+        else:
+            lo = z
+        if abs(g) <= tol or hi - lo <= tol:
+            break
+        zn = z - g / dg if dg > 0 else 0.5 * (lo + hi)
+        z = zn if lo < zn < hi else 0.5 * (lo + hi)
+    psi = (gamma + beta if h * z >= 0 else gamma - beta) * nu
+    dg = 1.0 + half * n * abs(z) ** (n - 1) * math.copysign(psi, z)
+    psi0 = (gamma + beta if h * z0 >= 0 else gamma - beta) * nu
+    d0 = 1.0 - half * n * abs(z0) ** (n - 1) * math.copysign(psi0, z0)
+    return z, d0 / dg, 0.5 * (f0 + f(z)) / dg
+
+
+def update_z_trapezoidal(z0: float, dx: float, x_y: float, n: float, beta: float,
+                         gamma: float, nu: float = 1.0,
+                         eta: float = 1.0) -> tuple[float, float]:
+    """Trapezoidal-rule update of ``z`` over a drift increment ``dx`` (second order), in
+    sub-increments of at most ``eta z_env / (n nu)`` yield drifts (``z_env = nu^(-1/n)``)
+    so that the root stays in the bracket ``[z0, +-z_env]`` and ``|z| <= 1`` (module
+    docstring, "Integration of z"). A sub-increment whose bracket fails (only possible
+    after degradation moved the envelope inside ``z0``) takes backward Euler.
+
+    Returns ``(z1, dz1/dx1)`` [-, 1/m] (the tangent through the sub-increments)."""
+    h = dx / x_y / eta
+    z_env = nu ** (-1.0 / n)
+    if h == 0:
+        return z0, (1.0 - abs(z0) ** n * (gamma + beta) * nu) / (x_y * eta)
+    m = max(1, math.ceil(abs(h) * n * nu / z_env))
+    hs, z, dz_dx = h / m, z0, 0.0
+    for _ in range(m):
+        step = _trapezoid_z(z, hs, n, beta, gamma, nu, z_env)
+        if step is None:   # backward Euler: dz1/dz0 = 1/g', dz1/dh from its tangent
+            z1, t = update_z(z, hs * x_y * eta, x_y, n, beta, gamma, nu, eta)
+            psi = (gamma + beta if hs * z1 >= 0 else gamma - beta) * nu
+            dz0 = 1.0 / (1.0 + hs * n * abs(z1) ** (n - 1) * math.copysign(psi, z1))
+            step = (z1, dz0, t * x_y * eta)
+        z, dz0, dz_dh = step
+        dz_dx = dz_dx * dz0 + dz_dh / (m * x_y * eta)
+    return z, dz_dx
+
+
+INTEGRATIONS = {"backward_euler": update_z, "trapezoidal": update_z_trapezoidal}
+"""The updates of ``z`` over a drift increment, by the name ``BoucWen.integration`` takes."""
 
 
 @dataclass(frozen=True)
@@ -158,13 +277,18 @@ class BoucWenStory:
 
     def response(self, drift) -> tuple[np.ndarray, np.ndarray]:
         """Restoring force ``R`` [N] and ``z`` along a drift history from a virgin state
-        (one backward-Euler update per sample, as in the Newmark step)."""
+        (one backward-Euler update per sample, as in the Newmark step, with the
+        degradation of the energy at the start of each increment)."""
         p = self.params
         x = np.asarray(drift, dtype=float)
         z = np.zeros(len(x))
-        zk = 0.0
+        zk = ek = 0.0
         for k in range(1, len(x)):
-            zk = update_z(zk, x[k] - x[k - 1], p.yield_drift, p.n, p.beta, p.gamma)[0]
+            dx = x[k] - x[k - 1]
+            nu, eta = p.nu_eta_over(ek, zk, dx)
+            z0, zk = zk, p.update(zk, dx, p.yield_drift, p.n, p.beta, p.gamma, nu, eta)[0]
+            if p.degrading:
+                ek += p.energy_increment(z0, zk, dx)
             z[k] = zk
         R = p.post_yield_ratio * self.k0 * x + (1 - p.post_yield_ratio) * self.yield_force * z
         return R, z
@@ -190,6 +314,71 @@ def story_hysteresis(k0, yielding, drifts) -> list[dict | None]:
         out.append({"story": j + 1, "peak_ductility": float(np.max(np.abs(x)) / p.yield_drift),
                     "hysteretic_energy_j": energy, "drift": x, "force": R, "z": z})
     return out
+
+
+class SampledStories:
+    """The hysteretic forces of yielding stories sampled along their drifts, one update
+    per sample: the MuJoCo rig's Bouc-Wen stories (module docstring, "The MuJoCo rig's
+    stories").
+
+    Parameters
+    ----------
+    k0 : sequence of float
+        Initial stiffness of each story [N/m].
+    params : sequence of BoucWen
+        Their Bouc-Wen parameters (one per story, all yielding).
+
+    Attributes
+    ----------
+    z, energy : ndarray
+        ``z`` and the normalised hysteretic energy ``E_h / (k0 x_y^2)`` of each story.
+    peak_drift : ndarray
+        ``max |x|`` so far [m].
+    """
+
+    def __init__(self, k0, params):
+        self.params = tuple(params)
+        self.k0 = np.asarray(k0, dtype=float)
+        self.fh = np.array([(1 - p.post_yield_ratio) * k * p.yield_drift
+                            for k, p in zip(self.k0, self.params)])
+        self._args = [(p.yield_drift, p.n, p.beta, p.gamma) for p in self.params]
+        self._updates = [p.update for p in self.params]
+        self.forces = np.zeros(len(self.params))
+        self.reset()
+
+    def reset(self) -> None:
+        """A virgin story at zero drift."""
+        m = len(self.params)
+        self.z, self.energy = np.zeros(m), np.zeros(m)
+        self.x, self.peak_drift = np.zeros(m), np.zeros(m)
+        self.forces[:] = 0.0
+
+    def update(self, drifts) -> np.ndarray:
+        """Move every story to its drift ``drifts[m]`` [m] (its own update of ``z``,
+        ``BoucWen.integration``, along the straight drift increment since the last sample,
+        the degradation of the energy at the increment's start); returns the hysteretic
+        forces ``(1 - alpha) k0 x_y z`` [N] (a view, overwritten at the next update)."""
+        z, x, e = self.z, self.x, self.energy
+        for m, (p, args, update) in enumerate(zip(self.params, self._args, self._updates)):
+            x1 = float(drifts[m])
+            dx = x1 - x[m]
+            if dx == 0.0:
+                continue
+            z0 = z[m]
+            nu, eta = p.nu_eta_over(e[m], z0, dx)
+            z[m] = update(z0, dx, *args, nu, eta)[0]
+            e[m] += p.energy_increment(z0, z[m], dx)
+            x[m] = x1
+            if abs(x1) > self.peak_drift[m]:
+                self.peak_drift[m] = abs(x1)
+        np.multiply(self.fh, z, out=self.forces)
+        return self.forces
+
+    def report(self) -> list[dict]:
+        """Per story: ``peak_ductility`` and ``hysteretic_energy_j`` as integrated."""
+        return [{"peak_ductility": float(d / p.yield_drift),
+                 "hysteretic_energy_j": float(e * k * p.yield_drift ** 2)}
+                for d, e, k, p in zip(self.peak_drift, self.energy, self.k0, self.params)]
 
 
 def _chain(k: np.ndarray) -> np.ndarray:
@@ -251,6 +440,8 @@ class HystereticNewmark:
         self.state = np.zeros(3 * nd)
         self.z = np.zeros(len(self.idx))
         self.x = np.zeros(len(self.idx))
+        self.energy = np.zeros(len(self.idx))
+        self.degrading = any(p.degrading for p in self.params)
 
     def hysteretic_forces(self, z=None) -> np.ndarray:
         """``h_j = (1 - alpha) k0 x_y z_j`` of the yielding stories [N]."""
@@ -276,6 +467,7 @@ class HystereticNewmark:
         v0 = np.zeros(nd) if v0 is None else np.asarray(v0, dtype=float)
         p0 = np.zeros(nd) if inputs0 is None else self.loads @ np.asarray(inputs0, dtype=float)
         self.z = np.zeros(len(self.idx))
+        self.energy = np.zeros(len(self.idx))
         self.x = self.T @ u0
         a0 = np.linalg.solve(self.M, p0 - self.C @ v0 - self.K @ u0)
         self.state = np.concatenate([u0, v0, a0])
@@ -300,8 +492,11 @@ class HystereticNewmark:
             x = T @ u
             z1, kt = np.empty(len(idx)), np.empty(len(idx))
             for m, prm in enumerate(params):
-                z1[m], dz = update_z(zs[m], x[m] - xs[m], prm.yield_drift, prm.n, prm.beta,
-                                     prm.gamma)
+                dx = x[m] - xs[m]
+                # degradation: nu, eta held over the increment (1.0 without)
+                nu_eta = prm.nu_eta_over(self.energy[m], zs[m], dx)
+                z1[m], dz = prm.update(zs[m], dx, prm.yield_drift, prm.n, prm.beta,
+                                       prm.gamma, *nu_eta)
                 kt[m] = fh[m] * dz
             r = self.S @ u + T.T @ (np.asarray(fh) * z1) - q
             u_tol = self.TOL * np.max(np.abs(u))
@@ -316,8 +511,12 @@ class HystereticNewmark:
         a1 = self.c1 * (u - uh)
         v1 = vh + gamma * dt * a1
         state = np.concatenate([u, v1, a1])
+        energy = self.energy
+        if self.degrading:
+            energy = np.array([e + p.energy_increment(z0m, z1m, x1m - x0m) for
+                               p, e, z0m, z1m, x0m, x1m in zip(params, energy, zs, z1, xs, x)])
         if commit:
-            self.state, self.z, self.x = state, z1, x
+            self.state, self.z, self.x, self.energy = state, z1, x, energy
             self.steps += 1
             return self.state
         self.trial_z = z1
