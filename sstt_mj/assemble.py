@@ -53,10 +53,6 @@ def building_from(cfg: RunConfig) -> ShearBuilding:
                              story_stiffnesses=s.story_stiffness_n_per_m,
                              story_dampings=s.story_damping_n_s_per_m,
                              yielding=s.yielding())
-    if building.yielding and cfg.rig.kind == "mujoco":
-        raise ConfigError("structure.yield_drift_m: yielding stories run on the twin, the "
-                          "computational floors and the reference; the MuJoCo rig's "
-                          "yielding story is not there yet (use rig.kind = 'twin')")
     try:
         check_newmark_stability(building, s.split_floor, it.dt_s, it.gamma, it.beta)
     except NewmarkStabilityError as exc:
