@@ -89,10 +89,33 @@ def analytical(cfg: RunConfig, f_hz: float) -> dict:
 
 
 # ---- the test -----------------------------------------------------------------------------------
+BASES = ("fixed", "free", "shaken")
+"""Where the cylinder sits in the force test: ``free``, on floor i of the building with the
+table at rest (the paper's test); ``fixed``, on a locked floor (every floor 1e6 times
+heavier and stiffer: the frequencies stay, the floor's motion under the actuator's force
+falls by 1e6; the base Eqn 3.1 was identified on); ``shaken``, on the building with the
+table driven by a ground motion while the mass tracks the same sine."""
+FIXED_BASE_SCALE = 1.0e6
+
+
+def fixed_base(cfg: RunConfig) -> RunConfig:
+    """``cfg`` with floor i locked: every floor and story 1e6 times heavier and stiffer
+    (:data:`BASES`)."""
+    b = building_from(cfg)
+    k = FIXED_BASE_SCALE
+    return cfg.replace(structure={
+        "floors": b.floors, "floor_mass_kg": RunConfig().structure.floor_mass_kg,
+        "first_frequency_hz": RunConfig().structure.first_frequency_hz,
+        "floor_masses_kg": (b.masses * k).tolist(),
+        "story_stiffness_n_per_m": (b.stiffnesses * k).tolist(),
+        "story_damping_n_s_per_m": (b.dashpots * k).tolist()})
+
+
 def run_force_test(cfg: RunConfig | None = None, amplitude_n: float = 89.0,
                    frequency_hz: float = 6.0, duration_s: float = 5.0,
-                   steady_from_s: float = 1.0) -> dict:
-    """Run the sine force-tracking test on the MuJoCo rig (table at rest).
+                   steady_from_s: float = 1.0, base: str = "free",
+                   table_accel=None) -> dict:
+    """Run the sine force-tracking test on the MuJoCo rig (table at rest, or shaken).
 
     Parameters
     ----------
@@ -103,6 +126,12 @@ def run_force_test(cfg: RunConfig | None = None, amplitude_n: float = 89.0,
         Reference ``amplitude_n sin(2 pi frequency_hz t)`` [N, Hz] for ``duration_s`` [s].
     steady_from_s : float
         Start of the steady part used by the fits [s].
+    base : str
+        One of :data:`BASES`.
+    table_accel : array or None
+        With ``base = "shaken"``: the table's acceleration [m/s^2] at every physics sample
+        (``duration_s * rate + 1`` values, from rest), e.g.
+        :func:`sstt_mj.assemble.physics_samples` of a prepared motion.
 
     Returns
     -------
@@ -115,6 +144,12 @@ def run_force_test(cfg: RunConfig | None = None, amplitude_n: float = 89.0,
                                        interface={"model": "cms"})
     if not 0 <= steady_from_s < duration_s:
         raise ValueError("need 0 <= steady_from_s < duration_s")
+    if base not in BASES:
+        raise ValueError(f"base must be one of {BASES}, got {base!r}")
+    if (table_accel is not None) != (base == "shaken"):
+        raise ValueError("table_accel is given with base = 'shaken', and only then")
+    if base == "fixed":
+        cfg = fixed_base(cfg)
     loop = build_loop(cfg, building_from(cfg))
     rig, ctrl = loop.rig, loop.controller
     rate, w = rig.physics_rate_hz, 2 * np.pi * frequency_hz
@@ -123,23 +158,33 @@ def run_force_test(cfg: RunConfig | None = None, amplitude_n: float = 89.0,
 
     n = int(round(duration_s * rate))
     t = np.arange(n + 1) / rate
+    if table_accel is None:
+        ag = np.zeros(n + 1)
+    else:
+        ag = np.asarray(table_accel, dtype=float)
+        if ag.shape != (n + 1,) or not np.all(np.isfinite(ag)):
+            raise ValueError(f"table_accel needs {n + 1} finite samples (duration_s * rate "
+                             f"+ 1), got shape {ag.shape}")
     r = amplitude_n * np.sin(w * t)
     ss = t >= steady_from_s
     m_a = rig.cms_mass
     phi = np.radians(ref_an["phase_deg"])
     # The mass is pushed with -f_m: v_k = v0 - (h / m_a) sum_{j<=k} f_j (Euler). Its mean
     # over the steady part is zero for the v0 below, with f_j the force of the loop without
-    # the rig's mismatches (controller and actuator alone: exact when there are none).
-    f_lin = _loop_without_rig(ctrl, rig.actuator, r)
-    v0 = np.mean(np.cumsum(f_lin)[ss]) / (m_a * rate)
+    # the rig's mismatches (controller, actuator and the free mass on a fixed base: exact
+    # when there are none).
+    v0 = 0.0
+    for _ in range(3):   # v0 moves a hydraulic actuator's force (its friction): iterate
+        v = _loop_without_rig(ctrl, rig.actuator, r, m_a, rate, v0)
+        v0 -= float(np.mean(v[ss]))
     force_loop = ForceLoop(rig, ctrl)
-    force_loop.reset(0.0)
+    force_loop.reset(float(ag[0]))
     rig.set_piston_velocity(v0)
     y, ff, held, stroke, xm = (np.zeros(n + 1) for _ in range(5))
     y[0] = rig.load_cell()
-    record, step, table_at_rest = (held, np.zeros(n + 1), y), force_loop.step, (0.0,)
+    record, step = (held, np.zeros(n + 1), y), force_loop.step
     for k in range(n):
-        step(r[k], table_at_rest, record, k)   # one sample: the reference moves every sample
+        step(r[k], (ag[k + 1],), record, k)   # one sample: the reference moves every sample
         ff[k + 1] = rig.floor_force()
         stroke[k + 1] = rig.sample().stroke
         xm[k + 1] = rig.mass_displacement()
@@ -155,7 +200,8 @@ def run_force_test(cfg: RunConfig | None = None, amplitude_n: float = 89.0,
     closed_form = fit["amplitude"] / (m_a * w**2)
     summary = {
         "amplitude_n": amplitude_n, "frequency_hz": frequency_hz, "duration_s": duration_s,
-        "steady_from_s": steady_from_s, "rate_hz": rate,
+        "steady_from_s": steady_from_s, "rate_hz": rate, "base": base,
+        "actuator": cfg.actuator.model, "interaction": cfg.compensator.interaction,
         "mismatch": {"mount_stiffness_n_per_m": cfg.rig.mount_stiffness_n_per_m,
                      "mount_damping_ratio": cfg.rig.mount_damping_ratio,
                      "piston_friction_n": cfg.actuator.seal_friction_n,
@@ -178,6 +224,8 @@ def run_force_test(cfg: RunConfig | None = None, amplitude_n: float = 89.0,
                          "stroke_limit_m": cfg.cms.stroke_limit_m},
         "controller": getattr(ctrl, "name", "?"),
         "force_clamped_samples": int(rig.actuator.clamped_samples),
+        "actuator_samples": {k: int(v) for k, v in vars(rig.actuator).items()
+                             if k.endswith("_samples") and isinstance(v, int)},
         "end_stop_hits": len(rig.end_stop_events()),
         "mujoco_warnings": warnings}
     return {"summary": summary, "t": t, "reference": r, "force": y, "floor_force": ff,
@@ -186,14 +234,20 @@ def run_force_test(cfg: RunConfig | None = None, amplitude_n: float = 89.0,
             "residual_spectrum": (res["f"], res["psd"])}
 
 
-def _loop_without_rig(ctrl, actuator, r) -> np.ndarray:
-    """The force ``f[k]`` of the loop closed on the actuator's own output (no MuJoCo)."""
+def _loop_without_rig(ctrl, actuator, r, mass: float, rate: float, v0: float) -> np.ndarray:
+    """The mass's velocity ``v[k]`` [m/s] in the loop closed on the actuator alone, the
+    cylinder on a fixed base and the mass free from ``v0`` (the rig's semi-implicit Euler:
+    ``v += -h f / m``, ``s += h v``; no MuJoCo)."""
     ctrl.reset()
     actuator.reset()
-    f = np.zeros(len(r))
+    h = 1.0 / rate
+    v, f, s = np.zeros(len(r)), 0.0, 0.0
+    v[0] = v0
     for k in range(len(r) - 1):
-        f[k + 1] = actuator.step(ctrl.step(r[k], f[k]), 0.0, 0.0)  # no rig: piston at rest
-    return f
+        f = actuator.step(ctrl.step(r[k], f), s, v[k])
+        v[k + 1] = v[k] - h * f / mass
+        s += h * v[k + 1]
+    return v
 
 
 # ---- outputs ------------------------------------------------------------------------------------
@@ -267,3 +321,85 @@ def write_outputs(result: dict, out) -> dict:
     paths = {"png": figure(result, out / "force_test.png"), "json": out / "force_test.json"}
     _files.write_text(paths["json"], json.dumps(result["summary"], indent=1))
     return paths
+
+
+# ---- the force test on a moving floor -----------------------------------------------------------
+INTERACTION_ACTUATORS = (("transfer function (Eqn 3.1)", "transfer-function", "none"),
+                         ("hydraulic", "hydraulic", "none"),
+                         ("hydraulic + floor-velocity compensation", "hydraulic",
+                          "floor-velocity"))
+"""The actuators of :func:`interaction_study`: (label, ``actuator.model``,
+``compensator.interaction``)."""
+
+
+def shaking(cfg: RunConfig, duration_s: float) -> np.ndarray:
+    """The table's acceleration at every physics sample [m/s^2] of ``cfg``'s prepared
+    motion, for the ``shaken`` force test of ``duration_s``."""
+    from sstt_mj.assemble import physics_samples, prepare_motion
+
+    motion, _ = prepare_motion(cfg)
+    ag = physics_samples(motion, cfg.integration.dt_s, cfg.integration.substeps)
+    n = int(round(duration_s * physics_rate_hz(cfg)))
+    if len(ag) < n + 1:
+        raise ValueError(f"the motion lasts {motion.duration:.2f} s, shorter than the "
+                         f"force test's {duration_s:g} s")
+    return ag[: n + 1]
+
+
+def interaction_study(cfg: RunConfig | None = None, shaken_by: RunConfig | None = None,
+                      duration_s: float = 5.0, **test) -> dict:
+    """The force test for every actuator of :data:`INTERACTION_ACTUATORS` on every base of
+    :data:`BASES`: ``{(actuator label, base): result}``. ``shaken_by``: the configuration
+    whose motion drives the table in the ``shaken`` case (default ``cfg``'s)."""
+    cfg = cfg or RunConfig()
+    ag = shaking(shaken_by or cfg, duration_s)
+    out = {}
+    for label, model, interaction in INTERACTION_ACTUATORS:
+        c = cfg.replace(rig={"kind": "mujoco"}, actuator={"model": model},
+                        compensator={"interaction": interaction})
+        for base in BASES:
+            out[(label, base)] = run_force_test(
+                c, duration_s=duration_s, base=base,
+                table_accel=ag if base == "shaken" else None, **test)
+    return out
+
+
+def interaction_figure(results: dict, path, window_s: float = 1.0) -> Path:
+    """Like the paper's Fig. 7, one panel per actuator (rows) and base (columns): reference
+    and load cell over the last ``window_s`` of the test, with the fitted amplitude ratio,
+    phase lag and the residual vibration."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = list(dict.fromkeys(k[0] for k in results))
+    bases = list(dict.fromkeys(k[1] for k in results))
+    fig, axes = plt.subplots(len(labels), len(bases), sharex=True, squeeze=False,
+                             figsize=(4.2 * len(bases), 2.6 * len(labels)))
+    titles = {"fixed": "cylinder on a fixed base", "free": "on floor i, table at rest",
+              "shaken": "on floor i, table shaken"}
+    for i, label in enumerate(labels):
+        for j, base in enumerate(bases):
+            ax, res = axes[i][j], results[(label, base)]
+            t, s = res["t"], res["summary"]
+            show = t >= t[-1] - window_s
+            ax.plot(t[show], res["reference"][show], "k--", lw=1, label="reference")
+            ax.plot(t[show], res["force"][show], color="C0", lw=1, label="load cell")
+            m = s["measured"]
+            ax.set_title(f"{label}, {titles.get(base, base)}\nratio "
+                         f"{m['amplitude_ratio']:.3f}, lag {m['phase_lag_deg']:.1f} deg, "
+                         f"residual {m['residual_rms_n']:.1f} N RMS at "
+                         f"{m['residual_dominant_hz']:.1f} Hz", fontsize=7.5)
+            ax.grid(alpha=0.3)
+            if j == 0:
+                ax.set_ylabel("f_m [N]")
+            if i == len(labels) - 1:
+                ax.set_xlabel("time [s]")
+    axes[0][-1].legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    path = Path(path)
+    with _files.atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    return path
