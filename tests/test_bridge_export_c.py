@@ -98,3 +98,43 @@ def test_exported_c_matches_the_python_controller(tmp_path, limit):
     assert np.array_equal(again.filt.A, ctrl.filt.A) and again.command_limit == limit
     header = paths["header"].read_text()
     assert "malloc" not in paths["source"].read_text() and "PAPER_CTRL_N 4" in header
+
+
+HOSTILE = ('x" */ int injected_symbol = 42; /* \n#define D 0.0\n??/\n*/ void '
+           'injected_fn(void) {} /*' + "é" * 3 + "*" * 200)
+"""A controller name that would close the comment, declare a symbol, redefine D, use a
+trigraph and a line break, and run long (issue 14: a crafted name injected a symbol)."""
+
+
+def test_a_hostile_controller_name_cannot_inject_code(tmp_path):
+    paper = build_parts(RunConfig(), "twin")[1]
+    texts = {}
+    for label, name in (("benign", "paper"), ("hostile", HOSTILE)):
+        out = tmp_path / label
+        paths = export(ForceController(paper.filt, 5.0, name), out, "ctrl")
+        obj = out / "ctrl.o"
+        subprocess.run([GCC, "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic",
+                        "-c", "-o", str(obj), str(paths["source"])],
+                       check=True, capture_output=True, text=True, cwd=out)
+        texts[label] = paths["header"].read_text() + paths["source"].read_text()
+        nm = shutil.which("nm")
+        if nm:
+            symbols = subprocess.run([nm, str(obj)], capture_output=True, text=True,
+                                     check=True).stdout
+            assert "injected" not in symbols and "ctrl_step" in symbols
+        assert ForceController.load(paths["json"]).name == name  # the file keeps it all
+    benign, hostile = texts["benign"], texts["hostile"]
+    # the name adds no comment delimiter, no directive, no quote, no line
+    for token in ("*/", "/*", "#", '"', "??", "\\"):
+        assert hostile.count(token) == benign.count(token), token
+    assert hostile.count("\n") == benign.count("\n")
+    assert "injected_symbol" in hostile  # its harmless letters are kept, inside a comment
+
+
+def test_a_hostile_prefix_is_an_error(tmp_path, capsys):
+    from sstt_mj.cli import main
+
+    for prefix in ("x;int y", "int", "_Reserved", "é", "a" * 41):
+        assert main(["export-c", "--out", str(tmp_path / "c"), "--prefix", prefix]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("sstt: error: export-c: prefix") and "Traceback" not in err

@@ -17,6 +17,11 @@ def register(subparsers) -> None:
     rp.add_argument("--print", dest="print_only", action="store_true",
                     help="print what the recording holds instead of opening it")
     rp.add_argument("--port", type=int, default=9090, help="web viewer port (headless)")
+    rp.add_argument("--grpc-port", dest="grpc_port", type=int, default=None,
+                    help="the viewer's gRPC server port (default 9876; 0: a free one)")
+    rp.add_argument("--bind", default="127.0.0.1",
+                    help="address the viewer's servers listen on (default 127.0.0.1; "
+                    "another one exposes the recording to that network)")
     rp.set_defaults(func=cmd_replay)
 
     rd = subparsers.add_parser("render", help="offscreen video (MP4) of a run on the MuJoCo rig")
@@ -46,25 +51,14 @@ def cmd_replay(a) -> int:
     if a.print_only:
         print(describe(path))
         return 0
-    import rerun as rr
+    from sstt_mj.outputs.replay import open_viewer
 
-    if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
-        import subprocess
-
-        return subprocess.call([sys.executable, "-m", "rerun", str(path)])
-    rec = rr.RecordingStream("sstt_mj_replay")
-    uri = rec.serve_grpc()
-    rr.serve_web_viewer(web_port=a.port, open_browser=False, connect_to=uri)
-    rec.log_file_from_path(str(path))
-    print(f"sstt replay: no display; web viewer on http://127.0.0.1:{a.port} "
-          f"(data {uri}); Ctrl-C to stop")
-    try:
-        import time
-
-        while True:
-            time.sleep(3600)
-    except KeyboardInterrupt:
-        return 0
+    for name, port in (("--port", a.port), ("--grpc-port", a.grpc_port)):
+        if port is not None and not 0 <= port < 65536:
+            raise UsageError(f"{name} must be 0..65535, got {port}")
+    display = bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    return open_viewer(path, display, a.bind, a.port, a.grpc_port,
+                       log=lambda m: print(m, flush=True))
 
 
 def cmd_render(a) -> int:

@@ -28,11 +28,19 @@ What the recording holds (entity paths):
     A text document with the configuration, the magnification and the summary.
 
 Everything time-varying is logged in bulk with ``send_columns``.
+
+:func:`viewer_command` is how ``sstt replay`` opens a recording: rerun's own viewer
+(``python -m rerun``), bound to 127.0.0.1 unless told otherwise (rerun's Python
+``serve_grpc``/``serve_web_viewer`` take no bind address and listen on every interface;
+its command-line viewer has ``--bind``). Without a display it serves the web viewer and
+its gRPC server; with one it opens the native viewer, whose own server binds there too.
 """
 
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -48,6 +56,11 @@ DEFAULT_MAGNIFICATION = 10.0
 TIMELINE = "sim_time"
 
 BODIES = ("table", "cylinder", "cms_mass")
+LOOPBACK = "127.0.0.1"
+WEB_PORT = 9090
+"""Default port of the web viewer (HTTP) without a display."""
+GRPC_PORT = 9876
+"""Default port of the viewer's gRPC server (rerun's own default)."""
 
 
 def _geometry(model):
@@ -298,6 +311,45 @@ def write_run_recording(folder, magnification: float = DEFAULT_MAGNIFICATION) ->
     cfg = RunConfig.load(folder / files.CONFIG)
     return write_recording(cfg, files.load_histories(folder), files.load_summary(folder),
                            folder / files.RECORDING, magnification)
+
+
+def viewer_command(path, display: bool, bind: str = LOOPBACK, web_port: int = WEB_PORT,
+                   grpc_port: int | None = None) -> list[str]:
+    """The command line of rerun's viewer for the recording ``path``.
+
+    ``display``: the native viewer (its server on ``bind``, port ``grpc_port`` or
+    rerun's default); otherwise the web viewer on ``bind:web_port`` (HTTP) and its gRPC
+    server on ``bind:grpc_port`` (default :data:`GRPC_PORT`). Port 0 picks a free one
+    (rerun prints it)."""
+    cmd = [sys.executable, "-m", "rerun", "--bind", str(bind)]
+    if display:
+        if grpc_port is not None:
+            cmd += ["--port", str(int(grpc_port))]
+    else:
+        cmd += ["--serve-web", "--web-viewer-port", str(int(web_port)),
+                "--port", str(int(GRPC_PORT if grpc_port is None else grpc_port))]
+    return cmd + [str(path)]
+
+
+def open_viewer(path, display: bool, bind: str = LOOPBACK, web_port: int = WEB_PORT,
+                grpc_port: int | None = None, log=print) -> int:
+    """Run :func:`viewer_command` until it ends or Ctrl-C; its exit code (0 on Ctrl-C)."""
+    cmd = viewer_command(path, display, bind, web_port, grpc_port)
+    if not display:
+        grpc = GRPC_PORT if grpc_port is None else grpc_port
+        log(f"sstt replay: no display; web viewer on http://{bind}:{web_port} (gRPC on "
+            f"{bind}:{grpc}; port 0: see rerun's lines below); Ctrl-C to stop")
+    proc = subprocess.Popen(cmd)
+    try:
+        return proc.wait()
+    except KeyboardInterrupt:
+        proc.terminate()
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        return 0
 
 
 def describe(path) -> str:
