@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml | $(BIN)/python
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/sstt run --out runs/demo
+	$(BIN)/sstt run --out runs/demo --overwrite
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -m "not slow"

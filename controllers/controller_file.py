@@ -24,8 +24,10 @@ missing, unreadable, of an unknown format, lacks a field, has a field of the wro
 type, a coefficient that is not finite, a ``rate_hz`` other than the rig's force-loop rate
 (relative tolerance :data:`RATE_TOLERANCE`), or a pole outside the unit circle. Poles *on*
 the circle are allowed (Eqn 3.2 has an integrator, z = 1 under Tustin): ``|z| <= 1 +``
-:data:`POLE_TOLERANCE`. A repeated pole on the circle (a double integrator, unstable)
-splits under rounding by ~sqrt(eps) ~ 1e-8 and is then refused as well.
+:data:`POLE_TOLERANCE`, but not a repeated one (two poles on the circle within
+:data:`REPEATED_TOLERANCE` of each other: a double integrator, whose output grows without
+bound under a constant error; a non-minimal file with two separate integrators is refused
+too, conservatively).
 
 A **Python class** ``"module:Class"`` (``module`` a dotted module name on ``sys.path``, or a
 ``.py`` file) is made with keyword arguments and must have ``step(reference, measurement)
@@ -70,6 +72,11 @@ a balanced float64 realisation carry rounding of ~1e-15 times the matrix norm (E
 integrator at 4 kHz is at |z| - 1 = 0 to the last bit); 1e-9 leaves six orders of margin
 and still refuses a pole at 1 + 1e-8, whose growth over a 60 s test at 4 kHz (e^0.0024)
 would be small but real."""
+
+REPEATED_TOLERANCE = 1e-6
+"""Two poles on the unit circle closer than this are one repeated pole: a double root
+computed in float64 splits by ~sqrt(eps) ~ 1.5e-8 (or not at all), far below 1e-6, while
+two distinct integrators of a real design are nowhere near as close."""
 
 _COMMON = ("format", "name", "command_limit", "rate_hz")
 _KEYS = {STATE_SPACE_FORMAT: _COMMON + ("A", "B", "C", "D"),
@@ -124,14 +131,14 @@ def _array(where, key, value, shape) -> np.ndarray:
             raise ControllerFileError(f"{where}: '{key}' must hold numbers, item {j} is {v!r}")
         if not math.isfinite(v):
             raise ControllerFileError(f"{where}: '{key}' must be finite, item {j} is {v!r}")
-    if len(items) != int(np.prod(shape)):
-        raise ControllerFileError(f"{where}: '{key}' must have {shape[0]} x {shape[1]} "
-                                  f"numbers, got {len(items)}")
     if key == "A" and shape[0] and not (isinstance(value, list) and len(value) == shape[0]
                                         and all(isinstance(r, list) and len(r) == shape[0]
                                                 for r in value)):
         raise ControllerFileError(f"{where}: 'A' must be a square matrix (a list of "
                                   f"{shape[0]} rows of {shape[0]} numbers)")
+    if len(items) != int(np.prod(shape)):
+        raise ControllerFileError(f"{where}: '{key}' must have {shape[0]} x {shape[1]} "
+                                  f"numbers, got {len(items)}")
     return np.array(items, dtype=np.float64).reshape(shape)
 
 
@@ -162,12 +169,23 @@ def check_rate(where, rate_hz: float, expected_hz: float | None) -> None:
 
 
 def check_poles(where, A, field: str = "A") -> None:
-    """Refuse a discrete controller with a pole outside the unit circle (on it is allowed,
-    within :data:`POLE_TOLERANCE`)."""
+    """Refuse a discrete controller with a pole outside the unit circle or a repeated pole
+    on it (a single one on it is allowed, within :data:`POLE_TOLERANCE`)."""
     A = np.asarray(A, dtype=np.float64)
     if A.size == 0:
         return
-    z = np.linalg.eigvals(A)
+    _refuse_poles(where, np.linalg.eigvals(A), field)
+
+
+def _refuse_poles(where, z, field) -> None:
+    on = z[np.abs(np.abs(z) - 1.0) <= REPEATED_TOLERANCE]
+    for j in range(len(on)):
+        for k in range(j + 1, len(on)):
+            if abs(on[j] - on[k]) <= REPEATED_TOLERANCE:
+                raise ControllerFileError(
+                    f"{where}: '{field}': unstable controller, a repeated pole on the unit "
+                    f"circle at {on[j]:.8g} (a double integrator: the command grows without "
+                    "bound under a constant error)")
     bad = z[np.abs(z) > 1.0 + POLE_TOLERANCE]
     if bad.size:
         raise ControllerFileError(
@@ -231,13 +249,7 @@ def _tf_filter(where, num, den, rate) -> StateSpaceFilter:
         raise ControllerFileError(f"{where}: 'num': improper (numerator order "
                                   f"{len(num) - nz[0] - 1} > denominator order "
                                   f"{len(den) - 1}): the command would need future errors")
-    poles = np.roots(den)
-    bad = poles[np.abs(poles) > 1.0 + POLE_TOLERANCE]
-    if bad.size:
-        raise ControllerFileError(
-            f"{where}: 'den': unstable controller, pole(s) "
-            f"{', '.join(f'{p:.8g} (|z| = {abs(p):.10g})' for p in bad)} outside the unit "
-            f"circle (allowed: |z| <= 1 + {POLE_TOLERANCE:g}; an integrator at z = 1 is)")
+    _refuse_poles(where, np.roots(den), "den")
     sys_ = balanced_ss(ct.tf(list(num), list(den), 1.0 / rate))
     check_poles(where, sys_.A, "den")
     return StateSpaceFilter(sys_.A, sys_.B, sys_.C, sys_.D, rate)
@@ -379,3 +391,26 @@ def load_class(spec: str, arguments: dict | None = None,
     if own is not None:
         check_rate(spec, _number(spec, "rate_hz", own, positive=True), rate_hz)
     return ClassController(obj, getattr(obj, "name", None) or spec)
+
+
+# ---- the closed loop as it runs ------------------------------------------------------------
+def closed_loop_poles(plant, controller: ForceController) -> np.ndarray:
+    """Poles (z) of the discrete force loop as it runs: the continuous ``plant`` (valve
+    command to force) under a zero-order hold at the controller's rate, closed by the
+    controller's own discrete state space (negative feedback of the measured force)."""
+    from .realization import discretize
+
+    f = controller.filt
+    n = len(f.x)
+    Pd = discretize(plant, f.rate_hz, "zoh")      # balanced; its dt is set here
+    Pd = ct.ss(Pd.A, Pd.B, Pd.C, Pd.D, 1.0 / f.rate_hz)
+    Cd = ct.ss(f.A if n else np.zeros((0, 0)), f.B.reshape(n, 1), f.C.reshape(1, n),
+               [[f.D]], 1.0 / f.rate_hz)
+    return np.asarray(ct.poles(ct.feedback(Pd * Cd, 1)), dtype=complex)
+
+
+def is_stable(poles) -> bool:
+    """Every closed-loop pole strictly inside the unit circle (a pole on it, e.g. an
+    uncancelled integrator, is not asymptotically stable)."""
+    poles = np.asarray(poles, dtype=complex)
+    return bool(poles.size == 0 or np.max(np.abs(poles)) < 1.0 - POLE_TOLERANCE)

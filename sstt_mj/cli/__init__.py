@@ -19,6 +19,25 @@ module         commands
 
 A user error (bad option value, missing or malformed file) prints ``sstt: error: ...``
 on stderr and exits with 2, without a traceback; an unstable run exits with 3.
+
+Every run ends with one status (``summary.json``'s ``"status"``,
+:mod:`sstt_mj.outputs.status`), and ``sstt run`` exits with its code:
+
+===================  ====  ==================================================================
+status               exit  meaning
+===================  ====  ==================================================================
+``ok``               0     completed, inside every limit of the rig as configured
+``limits exceeded``  0     completed, but the test does not fit the rig (stroke beyond its
+                           limit, end stops hit, force at capacity on more than 1 % of the
+                           samples, valve command, spool or pressure saturated): named in
+                           ``summary["limits_exceeded"]``, ``report.md`` and on stdout;
+                           exit 1 with ``--strict``
+``unstable``         3     diverged (a floor beyond ``integration.divergence_limit_m`` or not
+                           finite, checked every step and at the end; the actuator held at
+                           its force capacity; the piston out of its cylinder): stopped,
+                           what was recorded is kept
+``error``            2     a fault of the input or the software: ``sstt: error: ...``
+===================  ====  ==================================================================
 """
 
 from __future__ import annotations

@@ -43,14 +43,17 @@ CONTROLLER_ERRORS = (ValueError, OSError, KeyError, TypeError, AttributeError, I
 where a matrix belongs, ...): each becomes an ``sstt: error`` naming the file."""
 
 
-def _load_controller(path):
+def _load_controller(path, cfg=None):
+    """The controller file ``path``, checked (controllers.controller_file); with ``cfg`` a
+    file made for another rate than its force loop's is refused."""
     import os
 
     from controllers.force_controller import ForceController
+    from sstt_mj.assemble import physics_rate_hz
 
     where = os.path.abspath(path)
     try:
-        return ForceController.load(path)
+        return ForceController.load(path, None if cfg is None else physics_rate_hz(cfg))
     except CONTROLLER_ERRORS as exc:
         text = str(exc) or type(exc).__name__
         if os.fspath(path) not in text and where not in text:
@@ -96,7 +99,8 @@ def add_emulator_parser(subparsers) -> argparse.ArgumentParser:
     _common(p)
     p.add_argument("--rig", choices=RIG_KINDS, default=None,
                    help="experimental substructure (default: mujoco if it imports, else twin)")
-    p.add_argument("--controller", help="plain controller file (ForceController.save JSON); "
+    p.add_argument("--controller", help="controller file (JSON or TOML, docs/controllers.md, at "
+                   "the force loop's rate); "
                    "default: the configured controller")
     p.add_argument("--bind", default="127.0.0.1",
                    help="address to listen on (default 127.0.0.1, loopback only)")
@@ -137,7 +141,7 @@ def cmd_rig_emulator(a) -> int:
     kind = a.rig or ("mujoco" if available else "twin")
     if kind == "mujoco" and not available:
         raise UsageError(f"the MuJoCo rig is not available ({why})")
-    ctrl = _load_controller(a.controller) if a.controller else None
+    ctrl = _load_controller(a.controller, cfg) if a.controller else None
     try:
         engine = make_engine(cfg, kind, ctrl, ramp_s=a.ramp_ms / 1e3,
                              stroke_limit_m=a.stroke_limit)
@@ -236,7 +240,8 @@ def add_export_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser("export-c", help="export the configured controller as C99 "
                               "and as the plain controller file")
     _common(p)
-    p.add_argument("--controller", help="plain controller file to export instead")
+    p.add_argument("--controller", help="controller file to export instead (JSON or TOML, "
+                   "docs/controllers.md); default: the configured controller")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--prefix", default="sstt_ctrl", help="C identifier prefix")
     p.set_defaults(func=cmd_export_c)
@@ -245,10 +250,10 @@ def add_export_parser(subparsers) -> argparse.ArgumentParser:
 
 def cmd_export_c(a) -> int:
     from hardware_bridge.export_c import export
-    from hardware_bridge.target import build_parts
+    from sstt_mj.assemble import lti_controller
 
-    ctrl = (_load_controller(a.controller) if a.controller
-            else build_parts(_config(a), "twin")[1])
+    cfg = _config(a)   # its [controller] (a file, or a class with to_lti()), else Eqn 3.2
+    ctrl = _load_controller(a.controller, cfg) if a.controller else lti_controller(cfg)
     try:
         paths = export(ctrl, a.out, a.prefix)
     except CONTROLLER_ERRORS as exc:

@@ -2,12 +2,22 @@
 
 With ``--plant FILE`` (a plant file of :func:`controllers.plant_file.load_plant`) or
 ``--config FILE`` (its ``actuator.plant_file``), the same controllers closed around that
-plant are analysed beside the paper's loops, each with its stability."""
+plant are analysed beside the paper's loops, each with its stability.
+
+With ``--controller FILE`` (a controller file of
+:func:`controllers.controller_file.load_controller`) or ``--config FILE`` (its
+``[controller]``: a file, or a class with ``to_lti()``), your controller is analysed too,
+closed around the given plant (Eqn 3.1 when none is given): in the table as its
+continuous equivalent (the exact inverse of Tustin, so its "4 kHz tustin" row is the
+file's controller itself), and by the discrete loop as it runs (plant ZOH, the file's
+state space), whose closed-loop poles say whether it is stable."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
+
+import numpy as np
 
 from sstt_mj import paper_case as paper
 from sstt_mj.cli._options import UsageError
@@ -40,7 +50,9 @@ def add_design_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--plant", type=Path, help="plant file (plant_fit.json or plant_ss.json "
                    "of sstt identify, or {\"num\", \"den\"} JSON) analysed beside Eqn 3.1")
     p.add_argument("--config", type=Path, help="run configuration TOML whose "
-                   "actuator.plant_file is analysed beside Eqn 3.1")
+                   "actuator.plant_file and [controller] are analysed beside the paper's")
+    p.add_argument("--controller", type=Path, help="controller file (JSON or TOML, state "
+                   "space or transfer function at the rig's rate) analysed beside Eqn 3.2")
     p.add_argument("--out", type=Path, default=Path("design"), help="output folder")
     p.set_defaults(func=cmd_design)
     return p
@@ -69,9 +81,58 @@ def _configured_plant(a):
     return None
 
 
+def _your_controller(a):
+    """``(label, ForceController, rate)`` of ``--controller`` or of ``--config``'s
+    ``[controller]``; None for neither."""
+    if a.controller is not None:
+        from controllers.controller_file import ControllerFileError, load_controller
+
+        rate = paper.CONTROL_RATE_HZ
+        if a.config is not None:
+            from sstt_mj.assemble import physics_rate_hz
+            from sstt_mj.config import RunConfig
+
+            rate = physics_rate_hz(RunConfig.load(a.config))
+        try:
+            return f"{a.controller.name}", load_controller(a.controller, rate), rate
+        except ControllerFileError as exc:
+            raise UsageError(f"--controller: {exc}") from None
+    if a.config is not None:
+        from sstt_mj.assemble import lti_controller, physics_rate_hz
+        from sstt_mj.config import RunConfig
+
+        cfg = RunConfig.load(a.config)
+        c = cfg.controller
+        if c.file or c.class_name:
+            label = Path(c.file).name if c.file else c.class_name.rpartition(":")[2]
+            return label, lti_controller(cfg), physics_rate_hz(cfg)
+    return None
+
+
+def _stability_lines(cases, rate) -> list[str]:
+    """One line per (name, plant, ForceController): the discrete loop's verdict."""
+    from controllers.controller_file import closed_loop_poles, is_stable
+
+    lines = []
+    for name, plant, ctrl in cases:
+        poles = closed_loop_poles(plant, ctrl)
+        worst = float(np.max(np.abs(poles))) if poles.size else 0.0
+        verdict = "stable" if is_stable(poles) else "UNSTABLE"
+        lines.append(f"closed loop {name} at {rate / 1e3:g} kHz (plant ZOH, your controller "
+                     f"as it runs): {verdict}, largest closed-loop |z| = {worst:.6f} "
+                     f"({len(poles)} poles)")
+    return lines
+
+
 def cmd_design(a) -> int:
     """Print the design table beside the paper's claim; write ``bode.png`` to ``--out``."""
-    from controllers.design import TABLE_FREQUENCIES_HZ, bode_figure, design_report, format_table
+    from controllers.controller_file import continuous_equivalent
+    from controllers.design import (
+        TABLE_FREQUENCIES_HZ,
+        bode_figure,
+        design_report,
+        format_table,
+    )
 
     P, rate = paper.plant_tf(), paper.CONTROL_RATE_HZ
     if a.den is not None:
@@ -83,9 +144,24 @@ def cmd_design(a) -> int:
     if other is not None:
         label, plant = other
         cases += [(f"{name}, {label}", plant, ctrl) for name, _, ctrl in cases]
+    yours = _your_controller(a)
+    checks = []
+    if yours is not None:
+        cname, ctrl, rate = yours
+        plant_label, plant = other if other is not None else ("Eqn 3.1", P)
+        if a.discretization != "tustin":
+            print("sstt design: your controller is drawn as its Tustin continuous "
+                  "equivalent (its discrete rows are the file's controller itself); "
+                  f"--discretization {a.discretization} applies to the paper's")
+        checks = [(f"{cname}, {plant_label}", plant, ctrl)]
+        if other is not None:
+            checks.append((f"{cname}, Eqn 3.1", P, ctrl))
+        cont = continuous_equivalent(ctrl.filt)
+        cases += [(name, pl, cont) for name, pl, _ in checks]
     try:
-        reports = [design_report(plant, ctrl, rate, a.discretization, name)
-                   for name, plant, ctrl in cases]
+        reports = [design_report(plant, ctrl, rate, "tustin" if k >= len(cases) - len(checks)
+                                 else a.discretization, name)
+                   for k, (name, plant, ctrl) in enumerate(cases)]
     except ValueError as exc:          # e.g. a --den that makes the controller improper
         raise UsageError(f"--den {','.join(f'{c:g}' for c in a.den or ())}: {exc}") from None
     claim = (["paper's claim", "-", f"{paper.CLAIMED_BANDWIDTH_HZ:g}"]
@@ -93,6 +169,8 @@ def cmd_design(a) -> int:
                 for f in TABLE_FREQUENCIES_HZ] + ["-", "-"])
     print(f"paper's claim: {PAPER_CLAIM}")
     print(format_table(reports, [claim]))
+    for line in _stability_lines(checks, rate):
+        print(line)
     bw = paper.CLAIMED_BANDWIDTH_HZ
     png = bode_figure(Path(a.out) / "bode.png", cases, rate, a.discretization,
                       marks_hz=(MINIMAL_LAG_UP_TO_HZ, bw),
