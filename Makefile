@@ -19,10 +19,19 @@ $(STAMP): pyproject.toml | $(BIN)/python
 demo: $(STAMP)
 	$(BIN)/sstt run --out runs/demo --overwrite
 
-test: $(STAMP)
+# the tests also use OpenSeesPy (the opensees extra); where it cannot be installed its
+# tests skip, saying why
+OPENSEES_STAMP = $(VENV)/.opensees
+
+$(OPENSEES_STAMP): pyproject.toml | $(STAMP)
+	$(BIN)/python -m pip install --quiet -e ".[test,opensees]" || \
+		echo "make: the opensees extra did not install; tests/test_opensees.py will skip"
+	touch $(OPENSEES_STAMP)
+
+test: $(STAMP) $(OPENSEES_STAMP)
 	$(BIN)/python -m pytest -q -m "not slow"
 
-test-all: $(STAMP)
+test-all: $(STAMP) $(OPENSEES_STAMP)
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
