@@ -320,3 +320,18 @@ def test_export_c_from_a_file_compiles_and_computes_the_same(tmp_path, capsys):
     bad = _write(tmp_path / "pi_1k.json", _pi_data(rate_hz=1000.0))
     assert main(["export-c", "--controller", str(bad), "--out", str(out)]) == 2
     assert "'rate_hz'" in capsys.readouterr().err
+
+
+def test_the_example_controller_file_is_what_its_comment_and_the_docs_say():
+    """examples/controller_integral.toml: stable with Eqn 3.1, largest |z| 0.999531 and
+    -3 dB at 0.31 Hz (docs/controllers.md), both as printed (6 and 2 decimals)."""
+    from controllers.analysis import bandwidth_hz
+    from controllers.controller_file import closed_loop_poles, is_stable
+    from controllers.models import closed_loop_tf
+
+    ctrl = load_controller(HERE.parent / "examples" / "controller_integral.toml", RATE)
+    poles = closed_loop_poles(plant_tf(), ctrl)
+    assert is_stable(poles) and round(float(np.max(np.abs(poles))), 6) == 0.999531
+    bw = bandwidth_hz(closed_loop_tf(plant_tf(), continuous_equivalent(ctrl.filt)))
+    assert round(bw, 2) == 0.31
+    assert ctrl.command_limit == 10.0
