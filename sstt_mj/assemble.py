@@ -19,7 +19,7 @@ from controllers.force_controller import ForceController, PassThrough
 from controllers.models import closed_loop_tf
 from controllers.realization import StateSpaceFilter
 from sstt_mj.computational import computational_from, reference_response
-from sstt_mj.config import ConfigError, RunConfig
+from sstt_mj.config import ConfigError, RunConfig, check_run_length
 from sstt_mj.coupling.loop import CouplingLoop, Histories, UnstableRunError
 from sstt_mj.experimental.actuator import IdealActuator, IdentifiedActuator
 from sstt_mj.experimental.twin import NumericalTwin
@@ -84,7 +84,8 @@ def prepare_motion(cfg: RunConfig) -> tuple[GroundMotion, float]:
     """
     m = cfg.motion
     if m.file:
-        motion = load_motion(Path(m.file).expanduser(), units=m.units or None)
+        motion = load_motion(Path(m.file).expanduser(), units=m.units or None,
+                             max_samples=m.max_samples)
     else:
         motion = default_motion()
     if m.baseline_order >= 0:
@@ -96,6 +97,7 @@ def prepare_motion(cfg: RunConfig) -> tuple[GroundMotion, float]:
         motion, factor = motion.scaled_to_pga(m.target_pga_g)
     if m.duration_s:  # after scaling: the first seconds of the same scaled record
         motion = motion.trimmed(m.duration_s)
+    check_run_length(cfg, motion.duration, f"motion {motion.source}")  # the steps guard
     return motion, factor
 
 

@@ -31,17 +31,61 @@ class ConfigError(ValueError):
 def read_toml(path, error=None) -> dict:
     """Parse a TOML file; a missing or malformed file raises ``error`` (ConfigError by
     default) with a message naming the file."""
+MAX_FLOORS = 100
+"""Default resource guard ``structure.max_floors`` (the paper's building has 6)."""
+MAX_STEPS = 1_000_000
+"""Default resource guard ``integration.max_steps``: 1000 s at the paper's 1 ms (its case
+has 90,000 steps)."""
+MAX_RECORD_SAMPLES = 1_000_000
+"""Default resource guard ``motion.max_samples`` (the longest PEER records hold < 100,000)."""
+
+
     error = error or ConfigError
     path = Path(path)
     try:
-        return tomllib.loads(path.read_text())
+        text = path.read_bytes().decode("utf-8")
+        return tomllib.loads(text)
     except FileNotFoundError:
+    if path.exists() and not path.is_file():
+        raise error(f"{path}: not a file (a directory or a device): give a TOML file")
         raise error(f"{path}: file not found") from None
     except tomllib.TOMLDecodeError as exc:
         raise error(f"{path}: not valid TOML ({exc})") from None
 
+    except UnicodeDecodeError as exc:
+        line = exc.object[:exc.start].count(b"\n") + 1
+        raise error(f"{path}, line {line}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x}); "
+                    "TOML files are UTF-8: save it as UTF-8") from None
 
 def _check(cond: bool, where: str, msg: str) -> None:
+    except (OSError, ValueError) as exc:  # permission, I/O error, a NUL in the name
+        raise error(f"{path}: cannot read ({getattr(exc, 'strerror', None) or exc})") from None
+
+
+PATH_KEYS = (("motion", "file"), ("actuator", "plant_file"), ("actuator", "parameters_file"))
+"""The ``(section, key)`` of the file paths in :data:`_SECTIONS`' sections that name an
+input file; :func:`resolve_paths` makes them absolute against the configuration's folder
+(``[controller]`` and ``[computational]`` resolve their own)."""
+
+
+def absolute_path(value: str, base_dir, where: str) -> str:
+    """``value`` (``~`` expanded) made absolute against ``base_dir``; a path that cannot be
+    a path (a ``~user`` without a home, a NUL) is a ConfigError naming ``where``."""
+    try:
+        p = Path(value).expanduser()
+        return str(p if p.is_absolute() else (Path(base_dir) / p).resolve())
+    except (RuntimeError, ValueError, OSError) as exc:
+        raise ConfigError(f"{where}: {value!r} is not a usable path ({exc})") from None
+
+
+def _resolve_input_paths(data: dict, base_dir) -> dict:
+    """``data`` with the relative :data:`PATH_KEYS` made absolute against ``base_dir``."""
+    out = dict(data)
+    for sec, key in PATH_KEYS:
+        values = out.get(sec)
+        if isinstance(values, dict) and isinstance(values.get(key), str) and values[key]:
+            out[sec] = {**values, key: absolute_path(values[key], base_dir, f"{sec}.{key}")}
+    return out
     if not cond:
         raise ConfigError(f"{where}: {msg}")
 
@@ -101,6 +145,10 @@ class StructureConfig:
 
     def yielding(self) -> tuple:
         """Per story a :class:`~sstt_mj.structure.bouc_wen.BoucWen` or None (elastic);
+    max_floors: int = MAX_FLOORS
+    """Resource guard: more floors than this are refused before anything is built (the
+    structure's matrices are dense: 3000 floors take hours); raise it to run a taller
+    building."""
         empty when no story yields."""
         from sstt_mj.structure.bouc_wen import BoucWen
 
@@ -124,6 +172,10 @@ class StructureConfig:
         _check(self.floor_mass_kg > 0, f"{w}.floor_mass_kg", "must be > 0")
         _check(self.first_frequency_hz > 0, f"{w}.first_frequency_hz", "must be > 0")
         _check(0 <= self.damping_ratio < 1, f"{w}.damping_ratio", "must be in [0, 1)")
+        _check(self.max_floors >= 2, f"{w}.max_floors", f"must be >= 2, got {self.max_floors}")
+        _check(self.floors <= self.max_floors, f"{w}.floors",
+               f"{self.floors} floors is more than the guard structure.max_floors = "
+               f"{self.max_floors}; raise structure.max_floors to run it")
         _check(self.damping_model in DAMPING_MODELS, f"{w}.damping_model",
                f"must be one of {DAMPING_MODELS}, got {self.damping_model!r}")
         _check(1 <= self.split_floor < self.floors, f"{w}.split_floor",
@@ -188,9 +240,13 @@ class MotionConfig:
 
     def validate(self) -> None:
         w = "motion"
+    max_samples: int = MAX_RECORD_SAMPLES
+    """Resource guard: a record file with more samples than this is refused while it is
+    read (before its values are held in memory); raise it for a longer record."""
         _check(self.target_pga_g >= 0, f"{w}.target_pga_g", "must be >= 0")
         _check(-1 <= self.baseline_order <= 3, f"{w}.baseline_order", "must be -1..3")
         _check(self.highpass_hz >= 0, f"{w}.highpass_hz", "must be >= 0")
+        _check(self.max_samples >= 2, f"{w}.max_samples", f"must be >= 2, got {self.max_samples}")
         _check(self.duration_s >= 0, f"{w}.duration_s", "must be >= 0")
 
 
@@ -210,6 +266,10 @@ class IntegrationConfig:
 
     def validate(self) -> None:
         w = "integration"
+    max_steps: int = MAX_STEPS
+    """Resource guard: a run of more structural steps than this (the record's duration
+    over ``dt_s``) is refused before it starts (the histories it keeps grow with the
+    steps); raise it for a longer run."""
         _check(self.divergence_limit_m > 0, f"{w}.divergence_limit_m", "must be > 0")
         _check(0 < self.dt_s <= 0.1, f"{w}.dt_s", f"must be in (0, 0.1] s, got {self.dt_s}")
         _check(self.gamma >= 0.5, f"{w}.gamma", "must be >= 1/2")
@@ -218,6 +278,7 @@ class IntegrationConfig:
 
 
 @dataclass(frozen=True)
+        _check(self.max_steps >= 1, f"{w}.max_steps", f"must be >= 1, got {self.max_steps}")
 class InterfaceConfig:
     model: str = "cms"
     """"cms": the paper's closed-loop controlled mass; "ideal": the force is the reference."""
@@ -250,6 +311,19 @@ class InterfaceConfig:
 
 
 @dataclass(frozen=True)
+        den = self.controller_den
+        if den:
+            order = len(paper.CONTROLLER_NUM) - 1
+            _check(den[0] != 0, f"{w}.controller_den", f"the first coefficient (of the "
+                   f"highest power) must be non-zero, got {list(den)}: write the "
+                   "polynomial without leading zeros")
+            _check(len(den) - 1 >= order, f"{w}.controller_den",
+                   f"needs degree >= {order} (at least {order + 1} coefficients, highest "
+                   f"power first) to keep Eqn 3.2 proper with its degree-{order} "
+                   f"numerator, got {len(den)}")
+            _check(abs(den[0]) >= 1e-12 * max(abs(c) for c in den), f"{w}.controller_den",
+                   f"the leading coefficient of {list(den)} is more than 12 orders of "
+                   "magnitude below the largest: a degenerate polynomial")
 class CompensatorConfig:
     kind: str = "none"
     """Delay/lag compensation of the interface force: "none" (the paper), "polynomial"
@@ -371,6 +445,8 @@ class RigConfig:
                "the numerical twin has an ideal table only; use kind = 'mujoco' for 'servo'")
         _check(not (self.kind == "twin" and self.mount_stiffness_n_per_m),
                f"{w}.kind", "mount flexibility needs kind = 'mujoco'")
+        _check(0 <= self.noise_seed < 2 ** 63, f"{w}.noise_seed",
+               f"must be an integer >= 0 (a seed of numpy's generator), got {self.noise_seed}")
 
 
 RIG_KINDS = ("twin", "mujoco")
@@ -518,7 +594,7 @@ def resolve_paths(data: dict, base_dir) -> dict:
     """``data`` (the sections of a configuration file) with the relative paths of
     ``[controller]`` (``file``, a ``.py`` module of ``class``) made absolute against
     ``base_dir``, the folder of the file that names them."""
-    data = _resolve_computational_paths(data, base_dir)
+    data = _resolve_computational_paths(_resolve_input_paths(data, base_dir), base_dir)
     sec = data.get("controller")
     if not isinstance(sec, dict):
         return data
@@ -547,7 +623,6 @@ class ComputationalConfig:
 
     Default: the built-in Newmark on the building's floors above the split. Paths are
     resolved against the folder of the configuration file that names them."""
-
     engine: str = "newmark"
     """"newmark": the built-in Newmark (linear, or Newton iterations on Bouc-Wen stories);
     "opensees": OpenSeesPy (the optional extra ``sstt-mj[opensees]``), one per process."""
@@ -642,7 +717,7 @@ def check_run_length(cfg, duration_s: float, source: str = "the record") -> int:
            f"more than the guard integration.max_steps = {it.max_steps}; use "
            "motion.duration_s (--duration) to run its first seconds, or raise "
            "integration.max_steps")
-    return int(steps)
+    return int(math.floor(steps + 1e-9))  # the slack of GroundMotion.resampled
 
 
 def _check_actuator_against_rig(actuator: ActuatorConfig, rig: RigConfig) -> None:

@@ -240,17 +240,27 @@ def test_bad_units(tmp_path, units):
 
 
 @pytest.mark.parametrize("header, factor", [
-    (None, G),  # nothing says otherwise: g
     ("time,accel_g", G),
     ("time_s,acc [m/s2]", 1.0),
     ("t,acc (cm/s^2)", 0.01),
-    ("time,ground_accel", G),  # a name, not a unit: default g
+    ("time [s],acc mm/s2", 1e-3),  # units as the last word
+    ("Time (sec),Acceleration (gal)", 0.01),
 ])
 def test_csv_round_trip_and_header_units(tmp_path, header, factor):
     path = write(tmp_path, "rec.csv", column_text(sep=",", header=header))
     motion = read_csv(path)
     np.testing.assert_allclose(motion.accel, A_COL * factor, rtol=1e-11, atol=1e-14)
     assert load_motion(path) == motion
+
+
+@pytest.mark.parametrize("header", [None, "time,ground_accel", "t,a"])
+def test_csv_units_are_never_assumed(tmp_path, header):
+    """Issue 14: a CSV file that names no units used to be read as g; now the units come
+    from the header or the caller, and the same file reads with units given."""
+    path = write(tmp_path, "rec.csv", column_text(sep=",", header=header))
+    expect_error(path, None, "not assumed", reader=read_csv)
+    expect_error(path, None, "not assumed", reader=load_motion)
+    np.testing.assert_allclose(read_csv(path, units="g").accel, A_COL * G, rtol=1e-11)
 
 
 def test_csv_explicit_units_win_and_header_checked(tmp_path):

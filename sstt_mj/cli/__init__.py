@@ -79,6 +79,12 @@ def main(argv=None) -> int:
     except UnstableRunError as exc:
         print(f"sstt: {exc}", file=sys.stderr)
         return 3
+    except MemoryError:  # the last line behind the resource guards (docs: README "Reliability")
+        print(f"sstt: error: {a.command}: not enough memory for this input; make it smaller "
+              "(motion.duration_s, structure.floors) or lower the guards "
+              "integration.max_steps, structure.max_floors, motion.max_samples",
+              file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -5,7 +5,14 @@ m/s^2 starting at t = 0.  Records come from PEER AT2 files (:func:`read_at2`), f
 whitespace-separated time/acceleration columns (:func:`read_two_column`), from CSV
 files (:func:`read_csv`), or from :func:`load_motion`, which picks the reader from
 the file extension.  Every malformed input raises :class:`GroundMotionError`, whose
-message names the file and, where it applies, the 1-based line number.
+message names the file (its whole path, as given) and, where it applies, the 1-based line
+number.
+
+Guards: a file holding more than ``max_samples`` samples (default
+:data:`MAX_RECORD_SAMPLES`) is refused while it is read, before its values are held in
+memory; a CSV file's acceleration column must say what it is and its units, or the caller
+must give the units (nothing is assumed); numbers are plain decimal or exponent notation
+(Python's ``1_000`` is refused).
 """
 
 from __future__ import annotations
@@ -33,13 +40,21 @@ __all__ = [
 # Line 4 of a PEER AT2 file, NGA-West2 style ("NPTS=  18000, DT=   .0050 SEC,", with or
 # without spaces, a trailing comma or filter information) and the older NGA-West1 style
 # ("4096    0.0100    NPTS, DT").
-_AT2_NPTS_DT = re.compile(r"NPTS\s*=\s*(\d+)\s*,\s*DT\s*=\s*([0-9.Ee+-]+)", re.IGNORECASE)
-_AT2_OLD_NPTS_DT = re.compile(r"^\s*(\d+)\s+([0-9.Ee+-]+)\s+NPTS\s*,\s*DT", re.IGNORECASE)
+_AT2_NPTS_DT = re.compile(r"NPTS\s*=\s*([^\s,]+)\s*,\s*DT\s*=\s*([^\s,]+)", re.IGNORECASE)
+_AT2_OLD_NPTS_DT = re.compile(r"^\s*(\S+)\s+(\S+)\s+NPTS\s*,\s*DT", re.IGNORECASE)
+
+MAX_RECORD_SAMPLES = 1_000_000
+"""Default record-length guard of the readers (``motion.max_samples`` in a configuration):
+the longest PEER records hold fewer than 100,000 samples."""
+BYTES_PER_SAMPLE = 200
+"""A file larger than ``max_samples`` times this (plus 1 MB) is refused before it is read:
+no record file of that many samples needs more than 200 bytes a sample."""
+RESAMPLE_LIMIT = 100_000_000
+"""The most samples :meth:`GroundMotion.resampled` makes (800 MB): a backstop below the
+run's own step guard (``integration.max_steps``)."""
 
 _ACCEL_UNITS = {"g": G, "m/s2": 1.0, "cm/s2": 1e-2, "mm/s2": 1e-3}
 """Factor from each accepted acceleration unit to m/s^2."""
-_OTHER_UNITS = {"s", "m", "cm", "mm", "m/s", "cm/s", "mm/s"}
-"""Units a column header may name that are recognisably *not* acceleration."""
 
 
 class GroundMotionError(ValueError):
@@ -59,7 +74,7 @@ def integrate_from_rest(accel, dt: float) -> tuple[np.ndarray, np.ndarray]:
 
 def _err(path: str | Path, message: str, line: int | None = None) -> GroundMotionError:
     """Build an error whose message starts with the file name and the line number."""
-    where = Path(path).name if not str(path).startswith("embedded:") else str(path)
+    where = str(path)
     return GroundMotionError(f"{where}, line {line}: {message}" if line else f"{where}: {message}")
 
 
@@ -207,7 +222,11 @@ class GroundMotion:
         if not (math.isfinite(dt) and dt > 0.0):
             raise _err(self.source, f"resampling dt = {dt!r} s must be finite and > 0")
         # The 1e-9 slack keeps the last sample when dt divides the duration up to rounding.
-        n = int(math.floor(self.duration / dt + 1e-9)) + 1
+        ratio = self.duration / dt
+        if not ratio < RESAMPLE_LIMIT:
+            raise _err(self.source, f"resampling {self.duration:g} s at dt = {dt:g} s makes "
+                                    f"{ratio:.3g} samples, more than {RESAMPLE_LIMIT:,}")
+        n = int(math.floor(ratio + 1e-9)) + 1
         if n < 2:
             raise _err(self.source, f"resampling dt = {dt} s exceeds the duration {self.duration} s")
         t_new = np.minimum(np.arange(n) * dt, self.duration)
@@ -302,11 +321,20 @@ class GroundMotion:
 
 
 # --- readers -----------------------------------------------------------------------------
-def _read_lines(path: str | Path) -> list[str]:
-    """Return the lines of a text file (any line ending), or raise GroundMotionError."""
+def _read_lines(path: str | Path, max_samples: int = MAX_RECORD_SAMPLES) -> list[str]:
+    """Return the lines of a text file (any line ending), or raise GroundMotionError; a
+    file too large for ``max_samples`` samples is refused unread."""
     path = Path(path)
     if not path.is_file():
         raise _err(path, "file not found" if not path.exists() else "not a regular file")
+    try:
+        size = path.stat().st_size
+    except OSError as exc:
+        raise _err(path, f"cannot read file: {exc.strerror or exc}") from None
+    if size > max_samples * BYTES_PER_SAMPLE + 1_000_000:
+        raise _err(path, f"{size / 1e6:.0f} MB is too large for a record of at most "
+                         f"{max_samples:,} samples (the record-length guard: raise "
+                         f"motion.max_samples)")
     try:
         # Latin-1 maps every byte, so a stray non-ASCII byte is reported by the parser
         # as a bad token on its line rather than as an opaque decode error.
@@ -316,8 +344,11 @@ def _read_lines(path: str | Path) -> list[str]:
 
 
 def _to_float(token: str, path: Path, line: int) -> float:
-    """Parse one token; non-numeric and non-finite values are errors naming the line."""
+    """Parse one token; non-numeric and non-finite values are errors naming the line.
+    Python's digit separators (``1_000``) are not a number in a record file."""
     try:
+        if "_" in token:
+            raise ValueError(token)
         value = float(token)
     except ValueError:
         raise _err(path, f"non-numeric value {token!r}", line) from None
@@ -326,7 +357,19 @@ def _to_float(token: str, path: Path, line: int) -> float:
     return value
 
 
-def read_at2(path: str | Path) -> GroundMotion:
+def _sample_count(token: str, path: Path, line: int, max_samples: int) -> int:
+    """NPTS: digits only (not ``1_000``, ``1e3`` or ``1.0``), at most ``max_samples``."""
+    if not re.fullmatch(r"[0-9]+", token):
+        raise _err(path, f"NPTS = {token!r} is not a whole number of samples written in "
+                         "digits", line)
+    npts = int(token)
+    if npts > max_samples:
+        raise _err(path, f"NPTS = {npts:,} is more than the record-length guard of "
+                         f"{max_samples:,} samples (raise motion.max_samples to read it)", line)
+    return npts
+
+
+def read_at2(path: str | Path, max_samples: int = MAX_RECORD_SAMPLES) -> GroundMotion:
     """Read a PEER NGA AT2 acceleration file (values in g) into m/s^2.
 
     Line 1 is a title, line 2 event/date/station/component, line 3 must read
@@ -339,6 +382,8 @@ def read_at2(path: str | Path) -> GroundMotion:
     ----------
     path : str or pathlib.Path
         The AT2 file.
+    max_samples : int, optional
+        The record-length guard: a larger NPTS (or file) is refused before it is read.
 
     Returns
     -------
@@ -346,7 +391,7 @@ def read_at2(path: str | Path) -> GroundMotion:
         Named after the file stem, with ``description`` from header line 2.
     """
     path = Path(path)
-    lines = _read_lines(path)
+    lines = _read_lines(path, max_samples)
     if len(lines) < 4:
         raise _err(path, f"missing header line (an AT2 file has 4 header lines, this one has "
                          f"{len(lines)} lines)", len(lines) + 1)
@@ -358,8 +403,10 @@ def read_at2(path: str | Path) -> GroundMotion:
     match = _AT2_NPTS_DT.search(lines[3]) or _AT2_OLD_NPTS_DT.search(lines[3])
     if match is None:
         raise _err(path, f"NPTS and DT not found in {lines[3].strip()!r}", 4)
-    npts = int(match.group(1))
+    npts = _sample_count(match.group(1), path, 4, max_samples)
     try:
+        if "_" in match.group(2):
+            raise ValueError(match.group(2))
         dt = float(match.group(2))
     except ValueError:
         raise _err(path, f"DT value {match.group(2)!r} is not a number", 4) from None
@@ -387,14 +434,16 @@ def read_at2(path: str | Path) -> GroundMotion:
     return GroundMotion(path.stem, dt, motion_g * G, str(path), description)
 
 
-def _parse_columns(path: Path, sep: str | None) -> tuple[list[str] | None, np.ndarray, list[int]]:
+def _parse_columns(path: Path, sep: str | None, max_samples: int = MAX_RECORD_SAMPLES
+                   ) -> tuple[list[str] | None, np.ndarray, list[int]]:
     """Parse a two-column numeric table; return (header names, rows (n, 2), line numbers).
 
     ``sep=None`` splits on whitespace; otherwise on ``sep``.  ``#`` starts a comment.
-    Only with a separator may the first data row be a header of column names.
+    Only with a separator may the first data row be a header of column names.  More than
+    ``max_samples`` rows are refused.
     """
-    header, rows, linenos = None, [], []
-    for lineno, raw in enumerate(_read_lines(path), start=1):
+    header, header_line, rows, linenos = None, 0, [], []
+    for lineno, raw in enumerate(_read_lines(path, max_samples), start=1):
         text = raw.split("#", 1)[0].strip()
         if not text:
             continue
@@ -405,11 +454,14 @@ def _parse_columns(path: Path, sep: str | None) -> tuple[list[str] | None, np.nd
             try:
                 float(fields[0]), float(fields[1])
             except ValueError:
-                header = fields
+                header, header_line = fields, lineno
                 continue
+        if len(rows) >= max_samples:
+            raise _err(path, f"more than {max_samples:,} samples, the record-length guard "
+                             "(raise motion.max_samples to read it)", lineno)
         rows.append([_to_float(f, path, lineno) for f in fields])
         linenos.append(lineno)
-    return header, np.array(rows, dtype=np.float64).reshape(-1, 2), linenos
+    return header, header_line, np.array(rows, dtype=np.float64).reshape(-1, 2), linenos
 
 
 def _motion_from_columns(path: Path, rows: np.ndarray, linenos: list[int],
@@ -434,7 +486,8 @@ def _motion_from_columns(path: Path, rows: np.ndarray, linenos: list[int],
     return GroundMotion(path.stem, float(dt), rows[:, 1] * factor, str(path), description)
 
 
-def read_two_column(path: str | Path, units: str = "g") -> GroundMotion:
+def read_two_column(path: str | Path, units: str = "g",
+                    max_samples: int = MAX_RECORD_SAMPLES) -> GroundMotion:
     """Read whitespace-separated time (s) and acceleration columns; ``#`` starts a comment.
 
     Parameters
@@ -443,6 +496,8 @@ def read_two_column(path: str | Path, units: str = "g") -> GroundMotion:
         The text file.
     units : str, optional
         Acceleration units: ``"g"``, ``"m/s2"``, ``"cm/s2"`` or ``"mm/s2"``.
+    max_samples : int, optional
+        The record-length guard: more rows (or a larger file) are refused.
 
     Returns
     -------
@@ -452,21 +507,81 @@ def read_two_column(path: str | Path, units: str = "g") -> GroundMotion:
     """
     path = Path(path)
     _unit_factor(units, path)  # reject bad units before reading the file
-    _, rows, linenos = _parse_columns(path, None)
+    _, _, rows, linenos = _parse_columns(path, None, max_samples)
     return _motion_from_columns(path, rows, linenos, units, "two-column")
 
 
-def _units_from_name(name: str) -> str | None:
-    """Units named in a column header: ``acc [m/s2]``, ``acc (g)`` or ``accel_g``."""
-    bracket = re.search(r"[\[(]\s*([^\])]+?)\s*[\])]", name)
+_TIME_WORDS = {"t", "time"}
+_TIME_UNITS = {"s", "sec", "secs", "second", "seconds"}
+_ACCEL_WORDS = {"a", "ag", "acc", "accel", "acceleration", "accn"}
+_NOT_ACCEL_WORDS = {"v", "vel", "velocity", "d", "disp", "displacement", "u", "jerk",
+                    "force", "f", "strain", "stroke"}
+CSV_HEADER_FORMS = ("time,accel_g", "t,acc [m/s2]", "time_s,acceleration (cm/s2)",
+                    "time [s],acc mm/s2", "time,ground_accel (with units given)")
+"""Examples of the CSV header rows :func:`read_csv` accepts: a time column (``t`` or
+``time``, in s if it names units) and an acceleration column (a word ``a``, ``ag``, ``acc``,
+``accel``, ``acceleration``; no velocity, displacement or force word) whose units are
+written ``[U]``, ``(U)``, ``_U`` or `` U`` (U one of g, m/s2, cm/s2, mm/s2, gal), unless the
+caller gives them."""
+
+
+def _split_name(name: str) -> tuple[list[str], str | None]:
+    """The lower-case words of a column name and the units it names (or None): units are
+    in brackets (``acc [m/s2]``, ``acc (g)``) or the last word after ``_`` or a space
+    (``accel_g``, ``acc m/s2``) when that word is not itself a quantity or time word."""
+    text = name.strip()
+    bracket = re.fullmatch(r"(.*?)\s*[\[(]\s*([^\])]*?)\s*[\])]\s*", text)
     if bracket:
-        return bracket.group(1)
-    suffix = name.rsplit("_", 1)[-1] if "_" in name else ""
-    key = suffix.strip().lower().replace("^", "")
-    return suffix.strip() if key in _ACCEL_UNITS or key in _OTHER_UNITS else None
+        return [w for w in re.split(r"[\s_]+", bracket.group(1).lower()) if w], bracket.group(2)
+    words = [w for w in re.split(r"[\s_]+", text) if w]
+    known = _TIME_WORDS | _ACCEL_WORDS | _NOT_ACCEL_WORDS | {"ground", "acc.", "accel."}
+    if len(words) >= 2 and words[-1].lower() not in known:
+        return [w.lower() for w in words[:-1]], words[-1]
+    return [w.lower() for w in words], None
 
 
-def read_csv(path: str | Path, units: str | None = None) -> GroundMotion:
+def _csv_units(path: Path, header: list[str] | None, line: int, units: str | None) -> str:
+    """The acceleration units of a CSV file: ``units`` when given, else those its header
+    names; the header's columns must be time and acceleration. Nothing is assumed."""
+    forms = "; ".join(CSV_HEADER_FORMS[:4])
+    if header is None:
+        if units is None:
+            raise _err(path, "no header row and no units: the units of the acceleration are "
+                             f"not assumed; add a header ({forms}) or give the units "
+                             "(--units, motion.units)")
+        return units
+    time_words, time_units = _split_name(header[0])
+    if not _TIME_WORDS & set(time_words):
+        raise _err(path, f"column 1 is named {header[0]!r}: expected the time (t or time, "
+                         "in s)", line)
+    if time_units is not None and time_units.strip().lower() not in _TIME_UNITS:
+        raise _err(path, f"column 1 {header[0]!r}: the time must be in s, not "
+                         f"{time_units!r}", line)
+    words, named = _split_name(header[1])
+    if named is not None:
+        try:
+            _unit_factor(named, path)
+        except GroundMotionError:
+            raise _err(path, f"column 2 {header[1]!r}: units {named!r} cannot be "
+                             f"acceleration (use one of {', '.join(_ACCEL_UNITS)})",
+                       line) from None
+    other = sorted(_NOT_ACCEL_WORDS & set(words))
+    if other or not _ACCEL_WORDS & set(words):
+        said = f" (it says {other[0]!r})" if other else ""
+        raise _err(path, f"column 2 is named {header[1]!r}: not an acceleration{said}; name "
+                         "it a, acc, accel or acceleration with its units, e.g. "
+                         f"{forms}", line)
+    if units is not None:
+        return units
+    if named is None:
+        raise _err(path, f"column 2 {header[1]!r} names no units and none were given: the "
+                         f"units are not assumed; write them in the header ({forms}) or "
+                         "give them (--units, motion.units)", line)
+    return named
+
+
+def read_csv(path: str | Path, units: str | None = None,
+             max_samples: int = MAX_RECORD_SAMPLES) -> GroundMotion:
     """Read a comma-separated time (s), acceleration file with an optional header row.
 
     Parameters
@@ -475,8 +590,12 @@ def read_csv(path: str | Path, units: str | None = None) -> GroundMotion:
         The CSV file.  ``#`` starts a comment.
     units : str or None, optional
         Acceleration units (as in :func:`read_two_column`).  If None, the units named
-        in the acceleration column header (``accel_g``, ``acc [m/s2]``) are used, and
-        g when nothing says otherwise.
+        in the acceleration column's header (:data:`CSV_HEADER_FORMS`: ``accel_g``,
+        ``acc [m/s2]``, ``acc (cm/s2)``, ``acc m/s2``); a file naming none is refused, never
+        read as g.  A header is checked either way: its second column must be an
+        acceleration (a velocity, displacement or force column is refused).
+    max_samples : int, optional
+        The record-length guard: more rows (or a larger file) are refused.
 
     Returns
     -------
@@ -486,13 +605,13 @@ def read_csv(path: str | Path, units: str | None = None) -> GroundMotion:
     path = Path(path)
     if units is not None:
         _unit_factor(units, path)
-    header, rows, linenos = _parse_columns(path, ",")
-    if units is None:
-        units = (_units_from_name(header[1]) if header else None) or "g"
+    header, header_line, rows, linenos = _parse_columns(path, ",", max_samples)
+    units = _csv_units(path, header, header_line, units)
     return _motion_from_columns(path, rows, linenos, units, "CSV")
 
 
-def load_motion(path: str | Path, units: str | None = None) -> GroundMotion:
+def load_motion(path: str | Path, units: str | None = None,
+                max_samples: int = MAX_RECORD_SAMPLES) -> GroundMotion:
     """Read a ground-motion file, choosing the reader from its extension.
 
     ``.AT2`` (any case) goes to :func:`read_at2` (as do its velocity/displacement
@@ -504,7 +623,11 @@ def load_motion(path: str | Path, units: str | None = None) -> GroundMotion:
     path : str or pathlib.Path
         The file.
     units : str or None, optional
-        Acceleration units for column files (default g); AT2 files are always in g.
+        Acceleration units for column files: a two-column file is in g unless given, a
+        CSV file's come from its header unless given (:func:`read_csv`); AT2 files are
+        always in g.
+    max_samples : int, optional
+        The record-length guard (:data:`MAX_RECORD_SAMPLES`).
     """
     path = Path(path)
     if not path.exists():
@@ -513,7 +636,7 @@ def load_motion(path: str | Path, units: str | None = None) -> GroundMotion:
     if suffix in (".at2", ".vt2", ".dt2"):
         if units is not None and _unit_factor(units, path) != G:
             raise _err(path, f"AT2 files are in g; units={units!r} does not apply")
-        return read_at2(path)
+        return read_at2(path, max_samples)
     if suffix == ".csv":
-        return read_csv(path, units)
-    return read_two_column(path, "g" if units is None else units)
+        return read_csv(path, units, max_samples)
+    return read_two_column(path, "g" if units is None else units, max_samples)
