@@ -28,9 +28,6 @@ class ConfigError(ValueError):
     """A configuration value or file that cannot be used."""
 
 
-def read_toml(path, error=None) -> dict:
-    """Parse a TOML file; a missing or malformed file raises ``error`` (ConfigError by
-    default) with a message naming the file."""
 MAX_FLOORS = 100
 """Default resource guard ``structure.max_floors`` (the paper's building has 6)."""
 MAX_STEPS = 1_000_000
@@ -40,24 +37,24 @@ MAX_RECORD_SAMPLES = 1_000_000
 """Default resource guard ``motion.max_samples`` (the longest PEER records hold < 100,000)."""
 
 
+def read_toml(path, error=None) -> dict:
+    """Parse a TOML file; a missing or malformed file raises ``error`` (ConfigError by
+    default) with a message naming the file."""
     error = error or ConfigError
     path = Path(path)
+    if path.exists() and not path.is_file():
+        raise error(f"{path}: not a file (a directory or a device): give a TOML file")
     try:
         text = path.read_bytes().decode("utf-8")
         return tomllib.loads(text)
     except FileNotFoundError:
-    if path.exists() and not path.is_file():
-        raise error(f"{path}: not a file (a directory or a device): give a TOML file")
         raise error(f"{path}: file not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise error(f"{path}: not valid TOML ({exc})") from None
-
     except UnicodeDecodeError as exc:
         line = exc.object[:exc.start].count(b"\n") + 1
         raise error(f"{path}, line {line}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x}); "
                     "TOML files are UTF-8: save it as UTF-8") from None
-
-def _check(cond: bool, where: str, msg: str) -> None:
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{path}: not valid TOML ({exc})") from None
     except (OSError, ValueError) as exc:  # permission, I/O error, a NUL in the name
         raise error(f"{path}: cannot read ({getattr(exc, 'strerror', None) or exc})") from None
 
@@ -86,6 +83,9 @@ def _resolve_input_paths(data: dict, base_dir) -> dict:
         if isinstance(values, dict) and isinstance(values.get(key), str) and values[key]:
             out[sec] = {**values, key: absolute_path(values[key], base_dir, f"{sec}.{key}")}
     return out
+
+
+def _check(cond: bool, where: str, msg: str) -> None:
     if not cond:
         raise ConfigError(f"{where}: {msg}")
 
@@ -142,13 +142,13 @@ class StructureConfig:
     """The update of the Bouc-Wen z over a drift increment, in every yielding story:
     "backward_euler" (first order, as OpenSees' BoucWen) or "trapezoidal" (second
     order)."""
-
-    def yielding(self) -> tuple:
-        """Per story a :class:`~sstt_mj.structure.bouc_wen.BoucWen` or None (elastic);
     max_floors: int = MAX_FLOORS
     """Resource guard: more floors than this are refused before anything is built (the
     structure's matrices are dense: 3000 floors take hours); raise it to run a taller
     building."""
+
+    def yielding(self) -> tuple:
+        """Per story a :class:`~sstt_mj.structure.bouc_wen.BoucWen` or None (elastic);
         empty when no story yields."""
         from sstt_mj.structure.bouc_wen import BoucWen
 
@@ -169,13 +169,13 @@ class StructureConfig:
     def validate(self) -> None:
         w = "structure"
         _check(self.floors >= 2, f"{w}.floors", f"need >= 2 floors, got {self.floors}")
-        _check(self.floor_mass_kg > 0, f"{w}.floor_mass_kg", "must be > 0")
-        _check(self.first_frequency_hz > 0, f"{w}.first_frequency_hz", "must be > 0")
-        _check(0 <= self.damping_ratio < 1, f"{w}.damping_ratio", "must be in [0, 1)")
         _check(self.max_floors >= 2, f"{w}.max_floors", f"must be >= 2, got {self.max_floors}")
         _check(self.floors <= self.max_floors, f"{w}.floors",
                f"{self.floors} floors is more than the guard structure.max_floors = "
                f"{self.max_floors}; raise structure.max_floors to run it")
+        _check(self.floor_mass_kg > 0, f"{w}.floor_mass_kg", "must be > 0")
+        _check(self.first_frequency_hz > 0, f"{w}.first_frequency_hz", "must be > 0")
+        _check(0 <= self.damping_ratio < 1, f"{w}.damping_ratio", "must be in [0, 1)")
         _check(self.damping_model in DAMPING_MODELS, f"{w}.damping_model",
                f"must be one of {DAMPING_MODELS}, got {self.damping_model!r}")
         _check(1 <= self.split_floor < self.floors, f"{w}.split_floor",
@@ -237,16 +237,16 @@ class MotionConfig:
     """Zero-phase Butterworth high-pass corner [Hz]; 0 for none."""
     duration_s: float = 0.0
     """Use only the first seconds of the record; 0 for all of it."""
-
-    def validate(self) -> None:
-        w = "motion"
     max_samples: int = MAX_RECORD_SAMPLES
     """Resource guard: a record file with more samples than this is refused while it is
     read (before its values are held in memory); raise it for a longer record."""
+
+    def validate(self) -> None:
+        w = "motion"
+        _check(self.max_samples >= 2, f"{w}.max_samples", f"must be >= 2, got {self.max_samples}")
         _check(self.target_pga_g >= 0, f"{w}.target_pga_g", "must be >= 0")
         _check(-1 <= self.baseline_order <= 3, f"{w}.baseline_order", "must be -1..3")
         _check(self.highpass_hz >= 0, f"{w}.highpass_hz", "must be >= 0")
-        _check(self.max_samples >= 2, f"{w}.max_samples", f"must be >= 2, got {self.max_samples}")
         _check(self.duration_s >= 0, f"{w}.duration_s", "must be >= 0")
 
 
@@ -263,22 +263,22 @@ class IntegrationConfig:
     """Physics/controller samples per structural step (4 gives 4 kHz at dt = 1 ms)."""
     divergence_limit_m: float = 10.0
     """A floor displacement beyond this stops the run as unstable."""
-
-    def validate(self) -> None:
-        w = "integration"
     max_steps: int = MAX_STEPS
     """Resource guard: a run of more structural steps than this (the record's duration
     over ``dt_s``) is refused before it starts (the histories it keeps grow with the
     steps); raise it for a longer run."""
+
+    def validate(self) -> None:
+        w = "integration"
         _check(self.divergence_limit_m > 0, f"{w}.divergence_limit_m", "must be > 0")
         _check(0 < self.dt_s <= 0.1, f"{w}.dt_s", f"must be in (0, 0.1] s, got {self.dt_s}")
         _check(self.gamma >= 0.5, f"{w}.gamma", "must be >= 1/2")
         _check(self.beta >= 0, f"{w}.beta", "must be >= 0")
         _check(1 <= self.substeps <= 100, f"{w}.substeps", "must be in 1..100")
+        _check(self.max_steps >= 1, f"{w}.max_steps", f"must be >= 1, got {self.max_steps}")
 
 
 @dataclass(frozen=True)
-        _check(self.max_steps >= 1, f"{w}.max_steps", f"must be >= 1, got {self.max_steps}")
 class InterfaceConfig:
     model: str = "cms"
     """"cms": the paper's closed-loop controlled mass; "ideal": the force is the reference."""
@@ -308,9 +308,6 @@ class InterfaceConfig:
         _check(self.command_limit_v >= 0, f"{w}.command_limit_v", "must be >= 0")
         _check(all(math.isfinite(c) for c in self.controller_den), f"{w}.controller_den",
                "coefficients must be finite")
-
-
-@dataclass(frozen=True)
         den = self.controller_den
         if den:
             order = len(paper.CONTROLLER_NUM) - 1
@@ -324,6 +321,9 @@ class InterfaceConfig:
             _check(abs(den[0]) >= 1e-12 * max(abs(c) for c in den), f"{w}.controller_den",
                    f"the leading coefficient of {list(den)} is more than 12 orders of "
                    "magnitude below the largest: a degenerate polynomial")
+
+
+@dataclass(frozen=True)
 class CompensatorConfig:
     kind: str = "none"
     """Delay/lag compensation of the interface force: "none" (the paper), "polynomial"
@@ -429,6 +429,8 @@ class RigConfig:
     def validate(self) -> None:
         w = "rig"
         _check(self.kind in RIG_KINDS, f"{w}.kind", f"must be one of {RIG_KINDS}")
+        _check(0 <= self.noise_seed < 2 ** 63, f"{w}.noise_seed",
+               f"must be an integer >= 0 (a seed of numpy's generator), got {self.noise_seed}")
         _check(self.table in ("ideal", "servo"), f"{w}.table", "must be 'ideal' or 'servo'")
         _check(self.load_cell in ("piston", "mount"), f"{w}.load_cell",
                "must be 'piston' or 'mount'")
@@ -445,8 +447,6 @@ class RigConfig:
                "the numerical twin has an ideal table only; use kind = 'mujoco' for 'servo'")
         _check(not (self.kind == "twin" and self.mount_stiffness_n_per_m),
                f"{w}.kind", "mount flexibility needs kind = 'mujoco'")
-        _check(0 <= self.noise_seed < 2 ** 63, f"{w}.noise_seed",
-               f"must be an integer >= 0 (a seed of numpy's generator), got {self.noise_seed}")
 
 
 RIG_KINDS = ("twin", "mujoco")
@@ -613,7 +613,6 @@ def resolve_paths(data: dict, base_dir) -> dict:
     return {**data, "controller": sec}
 
 
-
 ENGINES = ("newmark", "opensees")
 
 
@@ -623,6 +622,7 @@ class ComputationalConfig:
 
     Default: the built-in Newmark on the building's floors above the split. Paths are
     resolved against the folder of the configuration file that names them."""
+
     engine: str = "newmark"
     """"newmark": the built-in Newmark (linear, or Newton iterations on Bouc-Wen stories);
     "opensees": OpenSeesPy (the optional extra ``sstt-mj[opensees]``), one per process."""
