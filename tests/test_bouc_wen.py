@@ -13,7 +13,7 @@ from sstt_mj.computational import ComputationalSubstructure
 from sstt_mj.config import ConfigError, RunConfig
 from sstt_mj.motion.synthetic import default_motion
 from sstt_mj.structure.bouc_wen import (BoucWen, BoucWenConvergenceError, BoucWenStory,
-                                        HystereticNewmark, update_z)
+                                        HystereticNewmark, story_hysteresis, update_z)
 from sstt_mj.structure.building import ShearBuilding
 from sstt_mj.structure.entire import entire_response
 
@@ -253,3 +253,144 @@ def test_linear_building_keeps_the_one_product_step_and_config_round_trips(tmp_p
                                          "bouc_wen_n": [2.0] * 6})
     back = RunConfig.load(cfg.save(tmp_path / "config.toml"))
     assert back == cfg and back.structure.yielding()[0] == BoucWen(0.003, 0.1, 2.0, 0.5)
+
+
+# ---- strength and stiffness degradation (Baber-Noori) -----------------------------------------
+def _plain_backward_euler(z0, dx, x_y, n, beta, gamma):
+    """The backward-Euler update of the law without degradation, as it was written before
+    degradation existed (kept verbatim: the reference of the bit-for-bit check)."""
+    h = dx / x_y
+    if h > 0:
+        lo, hi = z0, max(z0, 1.0)
+    elif h < 0:
+        lo, hi = min(z0, -1.0), z0
+    else:
+        return z0, (1.0 - abs(z0) ** n * (gamma + beta)) / x_y
+    z, tol = z0, 1e-15 * (abs(z0) + abs(h))
+    for _ in range(100):
+        az = abs(z)
+        psi = gamma + beta if h * z >= 0 else gamma - beta
+        azn = az ** n
+        g = z - z0 - h * (1.0 - azn * psi)
+        dg = 1.0 + h * n * az ** (n - 1) * math.copysign(psi, z)
+        if g > 0:
+            hi = z
+        else:
+            lo = z
+        if abs(g) <= tol or hi - lo <= tol:
+            break
+        zn = z - g / dg if dg > 0 else 0.5 * (lo + hi)
+        z = zn if lo < zn < hi else 0.5 * (lo + hi)
+    az = abs(z)
+    psi = gamma + beta if h * z >= 0 else gamma - beta
+    dg = 1.0 + h * n * az ** (n - 1) * math.copysign(psi, z)
+    return z, (1.0 - az ** n * psi) / (x_y * dg)
+
+
+def test_degradation_off_is_bit_for_bit_the_plain_law():
+    """delta_nu = delta_eta = 0 (the default): nu = eta = 1.0 exactly and the update's
+    arithmetic is the plain law's, so z and its tangent are equal bit for bit to the update
+    as it was before degradation, over random increments of every size and shape; a story
+    with explicit zero deltas is the default story."""
+    rng = np.random.default_rng(12)
+    for n, beta in ((1.0, 0.5), (2.5, 0.25), (20.0, 0.9)):
+        p = BoucWen(XY, 0.1, n, beta, 0.0, 0.0)
+        assert not p.degrading and p.nu_eta_over(3.0, 0.5, XY) == (1.0, 1.0)
+        z = 0.0
+        for dx in rng.standard_normal(2000) * XY * rng.choice([1e-3, 0.1, 3.0], 2000):
+            new = update_z(z, dx, XY, n, beta, 1 - beta, *p.nu_eta_over(0.0, z, dx))
+            old = _plain_backward_euler(z, dx, XY, n, beta, 1 - beta)
+            assert new == old
+            z = new[0]
+    assert BoucWen(XY, 0.1, 2.0, 0.5, 0.0, 0.0) == BoucWen(XY, 0.1, 2.0)
+
+
+def _ode_degrading(p):
+    """dz/dt = x' / (x_y eta) (1 - nu |z|^n (gamma + beta sign(x' z))), de/dt = (1 - alpha)
+    z x' / x_y, nu = 1 + delta_nu e, eta = 1 + delta_eta e (module docstring), along
+    _cyclic; and the work of the hysteretic force (1 - alpha) k0 x_y z x' [J]."""
+    a = p.post_yield_ratio
+
+    def rhs(t, y):
+        x, xd = _cyclic(t)
+        z, e = y[0], y[1]
+        nu, eta = 1 + p.delta_nu * e, 1 + p.delta_eta * e
+        zd = xd / (XY * eta) * (1 - nu * abs(z) ** p.n * (p.gamma + p.beta * np.sign(xd * z)))
+        return [zd, (1 - a) * z * xd / XY, (1 - a) * K0 * XY * z * xd]
+    return rhs
+
+
+@pytest.mark.parametrize("integration,n,beta,d_nu,d_eta", [
+    ("backward_euler", 1.0, 0.5, 0.05, 0.05), ("backward_euler", 3.0, 0.25, 0.1, 0.0),
+    ("trapezoidal", 1.0, 0.5, 0.05, 0.05), ("trapezoidal", 2.0, 0.5, 0.0, 0.1)])
+def test_degradation_against_solve_ivp(integration, n, beta, d_nu, d_eta):
+    """The degrading law along the cyclic drift to 7 yield drifts (normalised energy 20 to
+    25 at the end: nu, eta up to 2 to 3.5) against DOP853 at rtol 1e-11 of the same ODE in time,
+    z and energy together.
+
+    z: backward Euler (nu, eta of the energy at the increment's start) is first order,
+    measured 0.060 and 0.082 max(dx)/x_y, bound 0.15 dx/x_y and >= 8x gained from ten
+    times the samples; the trapezoidal rule (nu, eta at the predicted mid-increment energy)
+    is second order, measured 0.018 and 0.0045 (dx/x_y)^2, bound 0.1 (dx/x_y)^2 and
+    >= 40x gained. Strength degradation keeps |z| inside its shrinking envelope
+    ``nu^(-1/n)``: below 0.9 over the last cycle (the plain law reaches 1 there).
+
+    Energy: the summary's hysteretic energy (story_hysteresis: the trapezoid of the
+    hysteretic force over the force-drift loop) against the ODE's integral of the
+    hysteretic force's power: at the finer sampling measured 1.2e-4 / 2.3e-5 (backward
+    Euler) and 4e-8 / 8e-8 (trapezoidal) relative; bounds 5e-4 and 1e-6. The same
+    trapezoid is the integrator's own energy state, so the loop and the degradation's
+    energy agree to round-off (1e-12)."""
+    p = BoucWen(XY, 0.1, n, beta, d_nu, d_eta, integration)
+    story = BoucWenStory(K0, p)
+    errors = []
+    for N in (3000, 30000):
+        t = np.linspace(0, 3, N + 1)
+        x = _cyclic(t)[0]
+        sol = scipy.integrate.solve_ivp(_ode_degrading(p), (0, 3), [0, 0, 0], t_eval=t,
+                                        rtol=1e-11, atol=1e-13, method="DOP853")
+        R, z = story.response(x)
+        h = np.max(np.abs(np.diff(x))) / XY
+        errors.append(np.max(np.abs(z - sol.y[0])))
+        bound = 0.15 * h if integration == "backward_euler" else 0.1 * h * h
+        assert errors[-1] < bound, (errors[-1], bound)
+        assert np.max(np.abs(z)) <= 1.0
+    assert errors[0] / errors[1] > (8 if integration == "backward_euler" else 40)
+    assert sol.y[1, -1] > 15   # well degraded: nu or eta at least 1.75 at the end
+    if d_nu:   # the last cycle stays inside the shrunk envelope nu^(-1/n)
+        assert np.max(np.abs(z[2 * len(z) // 3:])) < 0.9
+    row = story_hysteresis([K0], [p], x[:, None])[0]
+    rel = 5e-4 if integration == "backward_euler" else 1e-6
+    assert row["hysteretic_energy_j"] == pytest.approx(sol.y[2, -1], rel=rel)
+    # the integrator's own energy (the degradation's), summed increment by increment
+    from sstt_mj.structure.bouc_wen import SampledStories
+
+    springs = SampledStories([K0], [p])
+    for xk in x[1:]:
+        springs.update([xk])
+    np.testing.assert_array_equal(springs.z, [z[-1]])   # the rig's path is the same
+    assert springs.report()[0]["hysteretic_energy_j"] == pytest.approx(
+        row["hysteretic_energy_j"], rel=1e-12)
+
+
+def test_degrading_building_newmark_and_its_recomputed_loops_agree():
+    """The entire building with a degrading story 1 under 3 s of the default motion:
+    Newmark's own z and energy at the end equal what story_hysteresis recomputes along its
+    drifts (the rate-independent law replayed: z bit for bit, the energy to round-off), and
+    degradation lowers the story's peak hysteretic force against the plain story's."""
+    ground = default_motion().resampled(1e-3).accel[:3001]
+    out = []
+    for d_nu, d_eta in ((0.0, 0.0), (0.3, 0.2)):
+        b = ShearBuilding(yielding=(BoucWen(0.001, 0.1, 1.0, 0.5, d_nu, d_eta),) + (None,) * 5)
+        sub = b.entire()
+        nm = HystereticNewmark(sub.M, sub.C, sub.story_stiffnesses, sub.yielding,
+                               sub.influence, 1e-3)
+        states = nm.run(ground)
+        drifts = np.diff(states[:, :6], axis=1, prepend=0.0)
+        row = story_hysteresis(b.stiffnesses, b.yielding, drifts)[0]
+        assert row["z"][-1] == nm.z[0]
+        k0 = float(b.stiffnesses[0])
+        assert nm.energy[0] * k0 * 0.001 ** 2 == pytest.approx(row["hysteretic_energy_j"],
+                                                              rel=1e-12)
+        out.append(np.max(np.abs(row["z"][2000:])))
+    assert out[1] < 0.9 * out[0]

@@ -511,10 +511,8 @@ class HystereticNewmark:
         a1 = self.c1 * (u - uh)
         v1 = vh + gamma * dt * a1
         state = np.concatenate([u, v1, a1])
-        energy = self.energy
-        if self.degrading:
-            energy = np.array([e + p.energy_increment(z0m, z1m, x1m - x0m) for
-                               p, e, z0m, z1m, x0m, x1m in zip(params, energy, zs, z1, xs, x)])
+        energy = np.array([e + p.energy_increment(z0m, z1m, x1m - x0m) for
+                           p, e, z0m, z1m, x0m, x1m in zip(params, self.energy, zs, z1, xs, x)])
         if commit:
             self.state, self.z, self.x, self.energy = state, z1, x, energy
             self.steps += 1
