@@ -21,6 +21,16 @@ Sampling
     sensors (LVDTs) show the state at ``t_{k+1}`` and the accelerometers and the load cell
     show the acceleration and force of the sample that led there.
 
+Yielding stories (docs/method.md, "Yielding stories"; :mod:`sstt_mj.structure.bouc_wen`)
+    A Bouc-Wen story's joint keeps the linear part ``alpha k0`` of its spring and its whole
+    dashpot (the twin's ``K_lin`` and ``C``); its hysteretic force ``(1 - alpha) k0 x_y z``
+    is a generalized force on the joint (``qfrc_applied``), with ``z`` moved every physics
+    sample along the drift increment since the last one (``SampledStories``, the story's
+    ``BoucWen.integration``) before MuJoCo takes the sample, so it acts at ``t_k`` like the
+    joint's spring. The ideal table counts it (story 1's force reaches the platen).
+    :meth:`MuJoCoRig.report` gives each yielding story's peak ductility and hysteretic
+    energy as the rig integrated them.
+
 Sign of the interface force (docs/method.md, :mod:`sstt_mj.experimental.actuator`)
     ``actuator.force`` is ``f_m``, the force on the separation floor; the motor
     ``actuator_force`` on joint ``piston`` gets ``F = -f_m``, which pushes the mass with

@@ -20,13 +20,32 @@ the initial stiffness. In OpenSees' ``BoucWen`` material (its ``z`` a displaceme
 ``ko = k0``, ``alpha``, ``n``, ``A0 = 1``, ``deltaA = deltaNu = deltaEta = 0``,
 ``gamma_OS = gamma / x_y^n``, ``beta_OS = beta / x_y^n``.
 
-Strength and stiffness degradation (Baber-Noori's ``nu`` and ``eta``) are not implemented.
+Strength and stiffness degradation (Baber-Noori)
+------------------------------------------------
+Optional, off by default (``delta_nu = delta_eta = 0``; then every update is bit for bit the
+plain law's)::
+
+    dz/dx = (1 / (x_y eta)) (1 - nu |z|^n (gamma + beta sign(x' z)))
+    nu = 1 + delta_nu e,   eta = 1 + delta_eta e,   e = E_h / (k0 x_y^2)
+
+with ``E_h = (1 - alpha) k0 x_y * integral z dx`` the story's hysteretic energy [J] (the
+area of its hysteretic force against the drift): ``nu`` shrinks the loop's envelope to
+``|z| <= nu^(-1/n)`` (strength), ``eta`` lowers the slope of ``z`` (stiffness). In
+OpenSees' ``BoucWen``: ``deltaNu = delta_nu / (k0 x_y^2)``, ``deltaEta = delta_eta /
+(k0 x_y^2)`` [1/J] (its ``e`` is ``E_h`` in J). Over a drift increment ``nu`` and ``eta``
+are held at the energy of its start (backward Euler; OpenSees takes the end's, a
+difference of first order, as the update's own error) or of its predicted middle
+(trapezoidal rule), and the energy is advanced by the trapezoid of ``z``; so ``E_h`` is
+exactly the trapezoid of the hysteretic force over the drift samples that the summary
+reports.
 
 Integration of z
 ----------------
 The law is rate-independent: ``z`` depends on the drift path only. Over one structural step
-the drift goes from ``x0`` to ``x1`` (``dx = x1 - x0``) and ``z`` is updated by backward
-Euler in ``x`` (as OpenSees' ``BoucWen`` does)::
+(the MuJoCo rig: one physics sample) the drift goes from ``x0`` to ``x1`` (``dx = x1 - x0``)
+and ``z`` is updated by ``BoucWen.integration``. The default is backward Euler in ``x`` (as
+OpenSees' ``BoucWen`` does; with degradation ``h`` is ``dx / (x_y eta)`` and ``psi``
+carries ``nu`` below)::
 
     g(z1) = z1 - z0 - (dx / x_y) (1 - |z1|^n (gamma + beta sign(dx z1))) = 0
 
@@ -39,6 +58,27 @@ tests/test_bouc_wen.py (at a drift increment of ``x_y / 1000`` a step, z is with
 the closed-form loading branch for n = 1). Differentiating ``g`` gives the consistent
 tangent ``dz1/dx1 = (1 - |z1|^n psi) / (x_y g'(z1))`` and
 ``dR/dx = alpha k0 + (1 - alpha) k0 x_y dz1/dx1``.
+
+``integration = "trapezoidal"``: the trapezoidal rule in ``x``,
+``z1 = z0 + (h / 2) (f(z0) + f(z1))``, second order (on the cyclic history of the tests
+the error is 0.02 to 0.07 (dx/x_y)^2, against ~0.12 dx/x_y for backward Euler). It is A-stable but
+not L-stable, so the increment is cut into ``m`` sub-increments of at most
+``eta z_env / (n nu)`` yield drifts (``z_env = nu^(-1/n)``, 1 without degradation): then
+the update is monotone in ``z0`` and its root provably lies in ``[z0, z_env]`` (``[-z_env,
+z0]`` unloading), solved by the same safeguarded Newton, so ``|z| <= 1`` holds for any
+increment. On the paper building at 1 ms (drift increments up to 5.5 % of ``x_y``)
+``m = 1`` for ``n`` up to 18, at 4 kHz up to 70. A sub-increment
+whose bracket fails (possible only after degradation moved the envelope inside ``z0``)
+takes backward Euler. The tangent is carried through the sub-increments by the chain rule.
+
+The MuJoCo rig's stories
+------------------------
+:class:`SampledStories` holds the rig's yielding stories: at every physics sample it moves
+``z`` along the straight drift increment since the last sample (the semi-implicit Euler
+path: ``dx = h x'``) by the story's update and returns the hysteretic forces, which the rig
+applies on the story joints (whose springs keep ``alpha k0``). No tangent is needed there:
+MuJoCo's step is explicit in the forces, and the hysteretic spring's tangent never exceeds
+``(1 - alpha) k0``, so the rig is stable wherever its linear building is.
 
 Newmark with yielding stories
 -----------------------------
