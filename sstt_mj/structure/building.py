@@ -352,7 +352,9 @@ class ShearBuilding:
         if self.yielding:
             damp += "; Bouc-Wen stories " + ", ".join(
                 f"{j + 1} (yield drift {p.yield_drift * 1e3:.4g} mm, alpha "
-                f"{p.post_yield_ratio:g}, n {p.n:g})"
+                f"{p.post_yield_ratio:g}, n {p.n:g}"
+                + (f", degrading delta_nu {p.delta_nu:g} delta_eta {p.delta_eta:g}"
+                   if p.degrading else "") + ")"
                 for j, p in enumerate(self.yielding) if p is not None)
         if self.uniform or (np.all(m == m[0]) and np.all(k == k[0])):
             return (f"{self.floors}-floor shear building ({m[0]:g} kg floors, stories "
