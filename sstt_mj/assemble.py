@@ -297,9 +297,46 @@ def build_loop(cfg: RunConfig, building: ShearBuilding) -> CouplingLoop:
     _, comp_sub = building.split(cfg.structure.split_floor)
     rig = build_rig(cfg, building, build_actuator(cfg))
     comp = computational_from(cfg, building, comp_sub)
-    return CouplingLoop(rig, build_controller(cfg), comp, it.substeps,
+    controller = build_interaction_compensation(cfg, rig, build_controller(cfg))
+    return CouplingLoop(rig, controller, comp, it.substeps,
                         cfg.interface.delay_steps, it.divergence_limit_m,
                         build_compensator_of(cfg, building))
+
+
+def interaction_gain(cfg: RunConfig) -> float:
+    """``g`` of the floor-velocity compensation [V per m/s]: the configured
+    ``compensator.interaction_gain_v_s_per_m``, or ``-1 / v_nl`` of the hydraulic model
+    (:func:`controllers.interaction.no_load_velocity_gain`)."""
+    from controllers.interaction import no_load_velocity_gain
+
+    c = cfg.compensator
+    if c.interaction_gain_v_s_per_m:
+        return c.interaction_gain_v_s_per_m
+    if cfg.actuator.model != "hydraulic":
+        raise ConfigError("compensator.interaction_gain_v_s_per_m: must be given (nonzero) "
+                          "with the transfer-function actuator: its valve has no flow to "
+                          "derive it from (the hydraulic model's is -A / (K_q k_v))")
+    p = hydraulic_parameters(cfg)
+    return -1.0 / no_load_velocity_gain(p.no_load_flow_m3_s, p.valve_gain_per_command,
+                                        p.piston_area_m2)
+
+
+def build_interaction_compensation(cfg: RunConfig, rig, controller):
+    """``controller`` with the configured compensation of the actuator-structure
+    interaction around it (``compensator.interaction``), or ``controller`` itself."""
+    if cfg.compensator.interaction == "none":
+        return controller
+    from controllers.interaction import FloorVelocityCompensation
+
+    if cfg.interface.model == "ideal":
+        raise ConfigError("compensator.interaction: the ideal interface has no actuator "
+                          "to compensate")
+    if not hasattr(rig, "separation_velocity"):
+        raise ConfigError(f"compensator.interaction: {cfg.compensator.interaction!r} needs "
+                          f"rig.kind = 'mujoco' (it feeds back floor i's measured velocity; "
+                          f"rig.kind is {cfg.rig.kind!r})")
+    return FloorVelocityCompensation(controller, interaction_gain(cfg), rig.separation_velocity,
+                                     cfg.interface.command_limit_v or None)
 
 
 FORCE_CAPACITY_SHARE = 0.01

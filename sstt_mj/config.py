@@ -23,6 +23,9 @@ from sstt_mj.experimental.rig_options import MuJoCoRigOptions
 from sstt_mj.structure.building import DAMPING_MODELS
 from sstt_mj.outputs import files as _files
 
+INTERACTIONS = ("none", "floor-velocity")
+"""Compensations of the actuator-structure interaction (``compensator.interaction``)."""
+
 
 class ConfigError(ValueError):
     """A configuration value or file that cannot be used."""
@@ -338,9 +341,22 @@ class CompensatorConfig:
     the roll-off's own lag destabilises the paper case; docs/controllers.md)."""
     forgetting: float = 0.999
     """Forgetting factor of the adaptive compensator's recursive least squares."""
+    interaction: str = "none"
+    """Compensation of the hydraulic actuator's natural velocity feedback, beside ``kind``:
+    "none" or "floor-velocity" (the valve command plus ``interaction_gain`` times floor
+    i's measured velocity; :mod:`controllers.interaction`, docs/hydraulics.md). Needs the
+    MuJoCo rig."""
+    interaction_gain_v_s_per_m: float = 0.0
+    """``g`` of the floor-velocity compensation [V per m/s]; 0 takes ``-1 / v_nl`` of the
+    hydraulic model's parameters (``v_nl = K_q k_v / A``, the free piston's velocity per
+    volt). Required (nonzero) with the transfer-function actuator, which has no flow."""
 
     def validate(self) -> None:
         w = "compensator"
+        _check(self.interaction in INTERACTIONS, f"{w}.interaction",
+               f"must be one of {INTERACTIONS}")
+        _check(math.isfinite(self.interaction_gain_v_s_per_m),
+               f"{w}.interaction_gain_v_s_per_m", "must be a finite number")
         _check(self.kind in COMPENSATORS, f"{w}.kind", f"must be one of {COMPENSATORS}")
         _check(0 <= self.order <= 4, f"{w}.order", "must be 0..4")
         _check(0 <= self.delay_s <= 0.5, f"{w}.delay_s", "must be in [0, 0.5] s")

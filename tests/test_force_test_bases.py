@@ -36,8 +36,8 @@ def test_hydraulic_on_a_fixed_base_tracks_as_its_linearised_closed_loop():
     res = run_force_test(HYDRAULIC, base="fixed", **SHORT)
     m = res["summary"]["measured"]
     p = assemble.hydraulic_parameters(HYDRAULIC)
-    # the load cell: pressure force less friction ("floor" output), Eqn 3.2 around it
-    T = ct.feedback(ct.ss2tf(linearized(p, HYDRAULIC.cms.mass_kg, output="floor"))
+    # the load cell in the rod: the pressure force less the seals (none in the fitted set)
+    T = ct.feedback(ct.ss2tf(linearized(p, HYDRAULIC.cms.mass_kg, output="cell"))
                     * assemble.controller_model(HYDRAULIC), 1)
     w = 2 * np.pi * 6.0
     g = complex(T(1j * w))
@@ -52,8 +52,8 @@ def test_hydraulic_on_the_free_floor_vibrates_at_the_interaction_pole():
     res = run_force_test(HYDRAULIC, base="free", **SHORT)
     m = res["summary"]["measured"]
     pole = analyse(HYDRAULIC)["force_loop_on_free_floor"]
-    assert not pole["stable"]
-    # Welch segments of 2 s: 0.5 Hz bins; the growing pole sits at 5.16 Hz
+    assert pole["damping_ratio"] < 0.01     # on the edge: 0.15 % damped at 5.37 Hz
+    # Welch segments of 2 s: 0.5 Hz bins around the pole's frequency
     assert m["residual_dominant_hz"] == pytest.approx(pole["frequency_hz"], abs=0.5)
     assert m["residual_rms_n"] > 10.0     # far above the fixed base's < 0.5 N
 

@@ -136,8 +136,9 @@ def _sine_response(signal, t, f):
 
 def test_small_amplitude_response_on_the_fixed_base_rig_matches_the_linearisation():
     """The nonlinear model on the MuJoCo rig (1e6 kg floors), a sine command of 0.5 %
-    spool opening, against python-control's frequency response of linearized(), both for
-    the load cell (f_m) and the pressure force."""
+    spool opening, against python-control's frequency response of linearized(), for the
+    load cell in the rod, the force on floor i (f_m, the guides' friction too) and the
+    pressure force."""
     from sstt_mj.experimental.mujoco_rig import MuJoCoRig, MuJoCoRigOptions
     from sstt_mj.structure.building import ShearBuilding
 
@@ -150,13 +151,13 @@ def test_small_amplitude_response_on_the_fixed_base_rig_matches_the_linearisatio
         rig.reset()
         k = np.arange(n)
         u = amp * np.sin(2 * np.pi * f * k * H)
-        cell, pres = np.empty(n), np.empty(n)
+        cell, floor, pres = np.empty(n), np.empty(n), np.empty(n)
         for j in range(n):
             rig.step(float(u[j]), 0.0)
-            cell[j], pres[j] = rig.load_cell(), act.pressure_force
+            cell[j], floor[j], pres[j] = rig.load_cell(), rig.floor_force(), act.pressure_force
         tail = slice(n // 2, n)            # transients (b/m = 10/s, oil column) gone
         t_end = (k[tail] + 1) * H          # each output is the end of its sample
-        for out, sig in (("floor", cell), ("pressure", pres)):
+        for out, sig in (("cell", cell), ("floor", floor), ("pressure", pres)):
             got = _sine_response(sig[tail], t_end, f) / amp
             # the command is held over a sample: the zero-order hold's half-sample delay
             want = complex(linearized(FITTED, M, out)(2j * np.pi * f)) \
@@ -357,19 +358,21 @@ def test_a_short_mujoco_run_with_the_hydraulic_actuator():
 
 
 OUT_OF_STROKE = {"rig": {"kind": "mujoco", "end_stops": False},
-                 "motion": {"duration_s": 4.0}, "actuator": {"model": "hydraulic"}}
+                 "cms": {"stroke_limit_m": 0.04},   # a +-40 mm cylinder: the stroke reaches 55
+                 "motion": {"duration_s": 4.0},
+                 "actuator": {"model": "hydraulic", "hydraulic": {"half_stroke_m": 0.04}}}
 
 
 def test_a_run_whose_piston_leaves_the_cylinder_stops():
     cfg = RunConfig().replace(**OUT_OF_STROKE)
-    with pytest.raises(UnstableRunError, match=r"left the cylinder.*78\.0 mm"):
+    with pytest.raises(UnstableRunError, match=r"left the cylinder.*40\.0 mm"):
         run(cfg)
     res = run(cfg, keep_unstable=True)                    # what was recorded stays
     s = res.summary
     assert s["status"] == "unstable" and "left the cylinder" in s["reason"]
     assert "half_stroke_m" in s["reason"] and 1.0 < s["unstable_at_s"] < 4.0
     assert res.histories.t[-1] == pytest.approx(s["unstable_at_s"])
-    L = FITTED.half_stroke_m
+    L = 0.04
     assert np.max(np.abs(res.histories.stroke)) > L + CYLINDER_TOLERANCE_M
     assert s["actuator"]["out_of_stroke_samples"] > 0
 

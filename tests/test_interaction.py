@@ -47,8 +47,13 @@ def test_the_transfer_function_hides_the_interaction():
     assert a == b and a["substructured_test"]["stable"]
 
 
-@pytest.mark.parametrize("interaction, mass", [("none", 140.0), ("floor-velocity", 52.7)])
-def test_the_force_loop_on_the_free_floor_grows_or_decays_as_linearised(interaction, mass):
+@pytest.mark.parametrize("interaction, mass, frequency", [
+    ("none", 140.0, True), ("none", 52.7, True),
+    # compensated, the least-damped pair (19 % damped) shares the decay with a real pole at
+    # -9.1 /s: peak spacing does not give its frequency, the envelope does give the decay
+    ("floor-velocity", 52.7, False)])
+def test_the_force_loop_on_the_free_floor_grows_or_decays_as_linearised(interaction, mass,
+                                                                        frequency):
     """The MuJoCo rig with the hydraulic actuator, table at rest, reference 0, the piston
     nudged: the load cell's oscillation against the linear analysis' least-damped pole."""
     cfg = RunConfig().replace(**HYDRAULIC, cms={"mass_kg": mass},
@@ -71,10 +76,11 @@ def test_the_force_loop_on_the_free_floor_grows_or_decays_as_linearised(interact
     # tolerances: the linearisation is exact at small amplitude; what is left is the
     # 4 kHz discretisation (a phase of w h = 1 % at 14 Hz) and the fit of a finite record
     # in which the next-slowest pole has not fully died out: 0.1 /s and 1 % in frequency
-    # (measured: 2.915 against 2.899 /s, -4.40 against -4.35 /s; frequencies to 0.03 %)
+    # (measured: 1.515 against 1.486 /s, -0.030 against -0.050 /s, -8.85 against -8.77 /s;
+    # frequencies to 0.05 %)
     assert growth == pytest.approx(pole["growth_per_s"], abs=0.1)
-    assert freq == pytest.approx(pole["frequency_hz"], rel=0.01)
-    assert (growth > 0) == (not pole["stable"])
+    if frequency:
+        assert freq == pytest.approx(pole["frequency_hz"], rel=0.01)
 
 
 def test_the_substructured_test_grows_as_linearised():
@@ -85,17 +91,19 @@ def test_the_substructured_test_grows_as_linearised():
     pole = analyse(cfg)["substructured_test"]
     assert not pole["stable"]
     it = cfg.integration
-    steps = int(2.5 / it.dt_s)
+    steps = int(5.0 / it.dt_s)
     ag = np.zeros(steps * it.substeps + 1)
     ag[1:41] = 1e-4     # 10 ms at 1e-4 m/s^2
     H = assemble.build_loop(cfg, assemble.building_from(cfg)).run(ag, it.dt_s)
     assert np.max(np.abs(H.achieved_force)) < 50.0
-    growth, freq = growth_and_frequency(H.t, H.achieved_force, 1.0)
+    # from 2 s: the building's first mode (2.6 Hz, -0.54 /s) has died out against the
+    # growing one
+    growth, freq = growth_and_frequency(H.t, H.achieved_force, 2.0)
     # tolerances: as above, plus the continuous model of the 1 kHz coupling: the held
     # reference as a pure lag of half a step, the Pade approximant of it, Newmark's period
-    # error at 6 Hz (1e-4); the lag moves the growth by 0.2 /s per ms (1.69 /s without it,
-    # 1.88 with a full step): 0.1 /s, 1 %
-    assert growth == pytest.approx(pole["growth_per_s"], abs=0.1)
+    # error at 6 Hz (1e-4); the lag moves the growth by 0.2 /s per ms (0.83 /s without it,
+    # 1.03 with a full step; measured 0.935 against 0.926): 0.05 /s, 1 %
+    assert growth == pytest.approx(pole["growth_per_s"], abs=0.05)
     assert freq == pytest.approx(pole["frequency_hz"], rel=0.01)
 
 

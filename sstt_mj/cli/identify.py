@@ -46,6 +46,9 @@ def add_identify_parser(subparsers) -> argparse.ArgumentParser:
                    help="virtual test on the actuator model alone (default) or on the "
                         "MuJoCo rig with its table at rest (valve command in, load cell out)")
     add_deprecated(p, "--rig", "--plant", "plant", choices=PLANTS)
+    p.add_argument("--base", choices=("free", "fixed"), default="free",
+                   help="with --plant mujoco: the cylinder on floor i of the configured "
+                        "building (default) or on a locked floor (how Eqn 3.1 was identified)")
     p.add_argument("--config", type=Path,
                    help="with --plant mujoco: TOML configuration of the rig (e.g. a mount "
                         "stiffness or friction to see what identification makes of them)")
@@ -65,16 +68,21 @@ def add_identify_parser(subparsers) -> argparse.ArgumentParser:
 def cmd_identify(a) -> int:
     """Run the identification; print the fit beside Eqn 3.1; write the files to ``--out``.
     Bad input raises :class:`~controllers.identification.IdentificationError`."""
-    from controllers.identification import identify, load_record, white_noise_test
+    from controllers.identification import (IdentificationError, identify, load_record,
+                                            white_noise_test)
     from sstt_mj.lab.identification import mujoco_rig_plant, virtual_actuator
 
     rate = float(a.rate)
     if a.virtual:
-        plant = (mujoco_rig_plant(a.config, rate) if a.plant == "mujoco"
+        if a.base != "free" and a.plant != "mujoco":
+            raise IdentificationError("--base: needs --plant mujoco (the actuator model "
+                                      "alone has no floor)")
+        plant = (mujoco_rig_plant(a.config, rate, a.base) if a.plant == "mujoco"
                  else virtual_actuator(rate))
         x, y = white_noise_test(plant, a.duration, rate, rms_v=a.rms, seed=a.seed)
         lead = 0.5 if a.lead is None else a.lead
-        source = "MuJoCo rig (table at rest)" if a.plant == "mujoco" else "virtual actuator"
+        source = (f"MuJoCo rig (table at rest, {a.base} base)" if a.plant == "mujoco"
+                  else "virtual actuator")
     else:
         x, y = load_record(a.file, rate)
         lead, source = 0.0 if a.lead is None else a.lead, str(a.file)

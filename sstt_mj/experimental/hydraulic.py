@@ -341,6 +341,11 @@ class HydraulicActuator:
     pressure_force : float
         ``-A (P_1 - P_2)`` [N], the pressure force in the ``f_m`` sense (what a
         differential-pressure cell reads; the fit's output, docs/hydraulics.md).
+    rod_force : float
+        The force in the piston rod [N], ``f_m`` sense: the pressure force less the seals'
+        Coulomb friction. What the load cell in the rod reads (the rig's ``load_cell``);
+        ``force`` adds the guides' viscous friction ``b v``, which acts between the mass
+        and floor i outside the load cell's path.
     clamped_samples : int
         Samples in which a chamber pressure was held at ``0`` or ``P_s``.
     spool_saturated_samples : int
@@ -386,7 +391,7 @@ class HydraulicActuator:
         p = self.params
         self.p1 = self.p2 = p.mid_pressure_pa
         self.spool = self._spool_rate = 0.0
-        self.force = self.pressure_force = 0.0
+        self.force = self.pressure_force = self.rod_force = 0.0
         self.clamped_samples = self.spool_saturated_samples = self.out_of_stroke_samples = 0
         self.peak_outside_stroke_m = 0.0
         self._buf = [0.0] * max(self._nd, 1)
@@ -484,11 +489,13 @@ class HydraulicActuator:
         if saturated:
             self.spool_saturated_samples += 1
         fp = A * (p1 - p2)
-        friction = p.viscous_friction_n_s_m * v
-        if p.coulomb_friction_n:
-            friction += p.coulomb_friction_n * math.tanh(v / p.coulomb_velocity_m_s)
+        rod = -fp
+        if p.coulomb_friction_n:   # the seals: piston against cylinder, in the rod's path
+            rod += p.coulomb_friction_n * math.tanh(v / p.coulomb_velocity_m_s)
         self.pressure_force = -fp
-        self.force = friction - fp
+        self.rod_force = rod
+        # the guides: mass against floor i, outside the load cell's path
+        self.force = rod + p.viscous_friction_n_s_m * v
         return self.force
 
 
@@ -534,8 +541,10 @@ def linearized(params: HydraulicParameters, mass: float = CMS_MASS_KG,
 
     States: spool opening and rate, ``P_1``, ``P_2`` [Pa], the mass's velocity [m/s].
     ``output = "pressure"``: ``-A (P_1 - P_2)``, the pressure force in the ``f_m`` sense
-    (what Eqn 3.1 is fitted to, docs/hydraulics.md); ``"floor"``: ``f_m`` itself, the
-    pressure force less the friction, i.e. minus the mass's inertial force. The Coulomb
+    (what Eqn 3.1 is fitted to, docs/hydraulics.md); ``"cell"``: the rod's load cell, the
+    pressure force less the seals' Coulomb friction (with the fitted set, which has none,
+    the pressure force); ``"floor"``: ``f_m`` itself, the force on floor i, the rod's less
+    the guides' viscous friction too, i.e. minus the mass's inertial force. The Coulomb
     friction enters with its small-amplitude slope ``F_c / v_c``; a spool delay as a
     Pade approximant of ``delay_order``. An overlap has no linearisation at null (zero
     gain); it is ignored here.
@@ -559,16 +568,15 @@ def linearized(params: HydraulicParameters, mass: float = CMS_MASS_KG,
         [-beta / V2 * kq, 0.0, beta / V2 * cl, -beta / V2 * cl, beta / V2 * A],
         [0.0, 0.0, A / mass, -A / mass, -b / mass]])
     B = np.array([[0.0], [wv * wv * p.valve_gain_per_command], [0.0], [0.0], [0.0]])
-    if output == "pressure":
-        C = np.array([[0.0, 0.0, -A, A, 0.0]])
-    elif output == "floor":
-        C = np.array([[0.0, 0.0, -A, A, b]])
-    else:
-        raise ValueError(f"output must be 'pressure' or 'floor', got {output!r}")
+    seal = p.coulomb_friction_n / p.coulomb_velocity_m_s
+    slope = {"pressure": 0.0, "cell": seal, "floor": b}
+    if output not in slope:
+        raise ValueError(f"output must be one of {sorted(slope)}, got {output!r}")
+    C = np.array([[0.0, 0.0, -A, A, slope[output]]])
     D = np.zeros((1, 1))
     if floor_input:   # v_rel = v_mass - v_floor
         B = np.hstack([B, [[0.0], [0.0], [beta / V1 * A], [-beta / V2 * A], [b / mass]]])
-        D = np.array([[0.0, -b if output == "floor" else 0.0]])
+        D = np.array([[0.0, -slope[output]]])
     sys = ct.ss(Amat, B, C, D)
     if p.spool_delay_s > 0:
         if floor_input:

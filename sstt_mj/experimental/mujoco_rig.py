@@ -351,6 +351,9 @@ class MuJoCoRig:
             else None
         self._friction = float(options.piston_friction_n) > 0
         self._cell_at_mount = options.load_cell == "mount"
+        # an actuator with friction outside the rod (the hydraulic model's guides): the
+        # load cell in the rod reads its rod force, floor i takes the force it returns
+        self._rod = hasattr(actuator, "rod_force")
         self._seal = 0.0
         self._u_force = m.actuator("actuator_force").id
         self._u_table = m.actuator("table_drive").id
@@ -440,6 +443,11 @@ class MuJoCoRig:
         q = self.data.qpos
         return float(q.sum() - q[self._qt])
 
+    def separation_velocity(self) -> float:
+        """Floor i's absolute velocity [m/s] now: the table's plus the story drifts' rates
+        (exact: a velocity transducer without noise or lag)."""
+        return float(self._qvel[self._vt] + self._story_v.sum())
+
     def floor_force(self) -> float:
         """Force on floor i's slab [N] in the ``f_m`` sense, without noise.
 
@@ -454,13 +462,13 @@ class MuJoCoRig:
     def step(self, command: float, table_accel: float) -> None:
         """One physics sample under valve ``command``; the table driven to ``table_accel``."""
         f = self.actuator.step(command, self._qpos[self._qp], self._qvel[self._vp])
+        if self._stories is not None:   # the hysteretic story forces at t_k, as the springs
+            self._applied[self._yield_v] = -self._stories.update(self._qpos[self._yield_q])
         ctrl = self._ctrl
         ctrl[self._u_force] = -f
         ctrl[self._u_table] = self._table_force(table_accel, f, self._table_lvdt)
         if self._vm is not None:  # the mount force on the slab during this sample
             self._slab = -float(self._passive[self._vm])
-        if self._stories is not None:   # the hysteretic story forces at t_k, as the springs
-            self._applied[self._yield_v] = -self._stories.update(self._qpos[self._yield_q])
         mujoco.mj_step2(self.model, self.data)
         if self._friction:
             self._seal = self._seal_friction()
@@ -542,6 +550,8 @@ class MuJoCoRig:
             np.multiply(self._z, self._sigma, out=self._noise)
         if self._cell_at_mount:   # the mount's force on the slab, f_m sense
             self._force = self._slab + self._noise[n + 1]
+        elif self._rod:           # the hydraulic actuator's rod: guide friction outside it
+            self._force = self.actuator.rod_force + self._noise[n + 1]
         else:                     # in line with the piston: actuator force plus seal friction
             self._force = -float(sd[self._s_load]) - self._seal + self._noise[n + 1]
         self._table_lvdt = float(sd[self._s_table]) + self._noise[n + 3]

@@ -26,7 +26,8 @@ class MuJoCoRigPlant:
     """The MuJoCo rig as a fixed-base plant: ``step(valve command [V]) -> load cell [N]``.
 
     The table is held at rest (ideal table, zero acceleration), the floors are as
-    configured, the actuator is the rig's own (Eqn 3.1, plus ``actuator.added_delay_s``).
+    configured (or locked), the actuator is the rig's own (Eqn 3.1 or the hydraulic model,
+    as configured, plus ``actuator.added_delay_s``).
     The load cell is read in the ``f_m`` sense, the sense of Eqn 3.1's output.
     """
 
@@ -42,10 +43,22 @@ class MuJoCoRigPlant:
         return self.rig.load_cell()
 
 
-def mujoco_rig_plant(config=None, rate_hz: float = CONTROL_RATE_HZ) -> MuJoCoRigPlant:
-    """:class:`MuJoCoRigPlant` of a configuration file (None: the paper case)."""
+def mujoco_rig_plant(config=None, rate_hz: float = CONTROL_RATE_HZ,
+                     base: str = "free") -> MuJoCoRigPlant:
+    """:class:`MuJoCoRigPlant` of a configuration file (None: the paper case).
+
+    ``base``: "free", the cylinder on floor i of the configured building (the table at
+    rest), or "fixed", on a locked floor (:func:`sstt_mj.lab.force_test.fixed_base`), the
+    base the paper's Eqn 3.1 was identified on.
+    """
+    from sstt_mj.lab.force_test import fixed_base
+
+    if base not in ("free", "fixed"):
+        raise IdentificationError(f"base must be 'free' or 'fixed', got {base!r}")
     cfg = RunConfig.load(config) if config else RunConfig()
     cfg = cfg.replace(rig={"kind": "mujoco", "table": "ideal"}, interface={"model": "cms"})
+    if base == "fixed":
+        cfg = fixed_base(cfg)
     phys = physics_rate_hz(cfg)
     if abs(phys - rate_hz) > 1e-9 * rate_hz:
         raise IdentificationError(f"the rig runs at {phys:g} Hz, not --rate {rate_hz:g}")

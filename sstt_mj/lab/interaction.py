@@ -5,7 +5,9 @@ In the test the cylinder sits on floor i, so the loop that decides stability is 
 
     experimental floors 1..i (table at rest) <- f_m -- actuator (hydraulic, linearised,
     with the floor's velocity as its second input) <- u -- controller (Eqn 3.2) on
-    (reference - f_m), plus the floor-velocity compensation g v_i when configured;
+    (reference - load cell), plus the floor-velocity compensation g v_i when configured
+    (the load cell in the rod reads the rod force; floor i also takes the guides'
+    friction, docs/hydraulics.md);
     reference = base shear of the computational floors driven by floor i's absolute
     acceleration, one structural step late and held over the step (a Pade approximant of
     the mean lag, :func:`effective_lag_s`).
@@ -91,14 +93,19 @@ def coupled_system(cfg: RunConfig, computational: bool = True, lag_s: float | No
     if cfg.interface.model == "ideal":
         blocks.append(ct.ss([], [], [], [[1.0]], inputs=["r"], outputs=["f"], name="act"))
     elif cfg.actuator.model == "hydraulic":
-        lin = linearized(hydraulic_parameters(cfg), cfg.cms.mass_kg, output="floor",
-                         floor_input=True)
-        blocks.append(_named(lin, ["u", "vi"], ["f"], "act"))
+        # the floor takes f_m (guides' friction included), the load cell in the rod reads
+        # the rod force: the controller's measurement y
+        p = hydraulic_parameters(cfg)
+        floor, cell = (linearized(p, cfg.cms.mass_kg, output=o, floor_input=True)
+                       for o in ("floor", "cell"))
+        lin = ct.ss(floor.A, floor.B, np.vstack([floor.C, cell.C]),
+                    np.vstack([floor.D, cell.D]))
+        blocks.append(_named(lin, ["u", "vi"], ["f", "y"], "act"))
         blocks.append(_named(ct.tf2ss(controller_model(cfg)), ["e"], ["uc"], "controller"))
         g = interaction_gain(cfg) if cfg.compensator.interaction != "none" else 0.0
         blocks += [ct.summing_junction(inputs=["uc", "gv"], output="u", name="valve"),
                    ct.ss([], [], [], [[g]], inputs=["vi"], outputs=["gv"], name="g"),
-                   ct.summing_junction(inputs=["r", "-f"], output="e", name="error")]
+                   ct.summing_junction(inputs=["r", "-y"], output="e", name="error")]
     else:   # the transfer function: the closed force loop, deaf to the floor's motion
         T = ct.feedback(plant_model(cfg) * controller_model(cfg), 1)
         blocks.append(_named(ct.tf2ss(T), ["r"], ["f"], "act"))
