@@ -548,11 +548,17 @@ def plan_text(plan: Plan) -> str:
     if rest and plan.remedies:
         out += ["", "Neither a corner nor a mass changes: " + "; ".join(
             f"{d.part} {d.name} ({d.key})" for d in rest) + ": a larger table or actuator."]
-    if any(d.assumed for d in c.demands):
-        out += ["", "(assumed): the `[table]` defaults are an assumed small uniaxial table "
-                    "(+-150 mm, 1 m/s, 2 g, 50 kN, 1 t), and the valve's rated flow and "
-                    "piston area those of the hydraulic model's set for the paper's 911D: "
-                    "give your table's and your valve's."]
+    notes = []
+    if any(d.assumed and d.part == TABLE for d in c.demands):
+        notes.append("the `[table]` defaults are an assumed small uniaxial table (+-150 mm, "
+                     "1 m/s, 2 g, 50 kN, 1 t): give your table's")
+    if any(d.assumed and d.part == CMS for d in c.demands):
+        notes.append("the valve's rated flow and the piston area are those of the "
+                     "hydraulic model's set for the paper's 911D (with `actuator.model = "
+                     "\"hydraulic\"`, `[actuator.hydraulic]` rated_flow_m3_s and "
+                     "piston_area_m2 set your valve's and cylinder's)")
+    if notes:
+        out += ["", "(assumed): " + "; ".join(notes) + "."]
     out += ["", f"{plan.runs} measured runs in {plan.seconds:.1f} s."]
     return "\n".join(out)
 
