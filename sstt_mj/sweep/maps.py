@@ -228,10 +228,10 @@ def make_boxplots(results_parquet, out_dir, by: list[str], metrics=BOX_METRICS,
                 ax.text(pos[i], 0.5, "no completed\ndraw", transform=ax.get_xaxis_transform(),
                         ha="center", va="center", fontsize=8, color="red")
                 continue
-            ax.plot(pos[i] + rng.uniform(-0.12, 0.12, len(v)), v, ".", color="C0",
-                    alpha=0.6, ms=4)
+            xs = pos[i] + rng.uniform(-0.12, 0.12, len(v))
+            ax.plot(xs, v, ".", color="C0", alpha=0.6, ms=4)
             w = int(np.argmax(np.abs(v) if metric == "J1_ms" else v))
-            ax.plot(pos[i], v[w], "o", mfc="none", mec="red", ms=9)
+            ax.plot(xs[w], v[w], "o", mfc="none", mec="red", ms=9)
         ax.set_xticks(pos, labels, fontsize=8)
         ax.set_xlim(0.4, len(data) + 0.6)
         ax.set_ylabel(LABELS.get(metric, metric), fontsize=8)

@@ -35,8 +35,17 @@ WATCHDOG_PERIOD_S = 0.5
 """How often a worker's watchdog thread checks that its parent is alive."""
 
 
+STARTUP_FAILURES = 3
+"""Workers dying in a row before they are ready: the pool gives up (:class:`WorkerStartError`)."""
+READY = "ready"
+
+
 class WorkerDied(RuntimeError):
     """The worker process running a task died (every attempt of it)."""
+
+
+class WorkerStartError(RuntimeError):
+    """Worker processes die before they are ready to take a task."""
 
 
 def _die_with_parent(parent_pid: int) -> None:
@@ -65,6 +74,7 @@ def _worker_main(conn, parent_pid: int, func_path: str) -> None:
     _die_with_parent(parent_pid)
     module, _, name = func_path.partition(":")
     func = getattr(importlib.import_module(module), name)
+    conn.send(READY)
     while True:
         try:
             task = conn.recv()
@@ -99,6 +109,7 @@ class _Worker:
                                 daemon=True)
         self.proc.start()
         child.close()
+        self.ready = False  # imported its function and said so
         self.task = None  # (key, args) in flight
 
 
@@ -149,62 +160,69 @@ class WorkerPool:
         """Yield ``(key, ok, value)`` per task as they finish: ``ok`` and the function's
         return value, or not ``ok`` and the exception's text or a :class:`WorkerDied`.
 
-        ``tasks`` is an iterable of ``(key, args)``; keys must be unique.
+        ``tasks`` is an iterable of ``(key, args)``; keys must be unique. A task is handed
+        only to a worker that is ready (has imported the function); a worker that dies
+        before it is ready costs no task, but :data:`STARTUP_FAILURES` of them in a row
+        raise :class:`WorkerStartError`.
         """
         queue = collections.deque(tasks)
         deaths: collections.Counter = collections.Counter()
         pool: list[_Worker] = []
+        failed_starts = 0
         try:
-            for _ in range(min(self.workers, len(queue))):
-                pool.append(self._spawn())
             while queue or any(w.task for w in pool):
-                for w in list(pool):
-                    if w.task is None and queue:
+                busy = sum(w.task is not None for w in pool)
+                while len(pool) < min(self.workers, busy + len(queue)):
+                    pool.append(self._spawn())
+                for w in pool:
+                    if w.ready and w.task is None and queue:
                         task = queue.popleft()
                         try:
                             w.conn.send(task)
-                        except OSError:  # died idle (e.g. while starting): replace it
+                        except OSError:  # it died idle: its sentinel says so below
                             queue.appendleft(task)
-                            pool.remove(w)
-                            w.proc.join()
-                            w.conn.close()
-                            pool.append(self._spawn())
                             continue
                         w.task = task
                         if self.on_start:
                             self.on_start(task[0], w.proc.pid)
-                busy = [w for w in pool if w.task is not None]
-                if not busy:
-                    continue
-                wait([w.conn for w in busy] + [w.proc.sentinel for w in busy])
-                for w in list(busy):
+                wait([w.conn for w in pool] + [w.proc.sentinel for w in pool])
+                for w in list(pool):
                     reply = None
                     if w.conn.poll():
                         try:
                             reply = w.conn.recv()
                         except (EOFError, OSError):
                             reply = None
+                    if reply == READY:
+                        w.ready, failed_starts = True, 0
+                        continue
                     if reply is not None:
                         w.task = None
                         yield reply
                         continue
                     if w.proc.is_alive():
                         continue
-                    # The worker died running w.task.
+                    pool.remove(w)
                     w.proc.join()
+                    w.conn.close()
                     how = describe_exit(w.proc.exitcode)
-                    key = w.task[0]
+                    if w.task is None:
+                        if not w.ready:
+                            failed_starts += 1
+                            if failed_starts >= STARTUP_FAILURES:
+                                raise WorkerStartError(
+                                    f"{failed_starts} worker processes in a row died while "
+                                    f"starting ({how}); a script that starts a sweep needs "
+                                    "its code under `if __name__ == \"__main__\":`")
+                        continue
+                    key = w.task[0]  # the worker died running it
                     deaths[key] += 1
                     retry = deaths[key] <= self.retries
                     if self.on_death:
                         self.on_death(key, how, retry)
                     if retry:
                         queue.appendleft(w.task)
-                    pool.remove(w)
-                    w.conn.close()
-                    if queue:
-                        pool.append(self._spawn())
-                    if not retry:
+                    else:
                         yield key, False, WorkerDied(
                             f"the worker process died {deaths[key]} times running this "
                             f"point ({how})")

@@ -529,7 +529,7 @@ def _atomic_parquet(df: pd.DataFrame, path: Path) -> None:
 # ---- backends ---------------------------------------------------------------------------
 def _run_local(todo: list[Point], workers: int, on_start=None, log=print
                ) -> Iterator[tuple[Point, dict]]:
-    from sstt_mj.sweep.pool import WorkerPool
+    from sstt_mj.sweep.pool import WorkerPool, WorkerStartError
 
     by_id = {p.point_id: p for p in todo}
     attempts = {pid: 0 for pid in by_id}
@@ -547,10 +547,13 @@ def _run_local(todo: list[Point], workers: int, on_start=None, log=print
     env = {k: os.environ.get(k) or "1" for k in BLAS_THREADS}
     pool = WorkerPool("sstt_mj.sweep.runner:run_point", workers, retries=1, env=env,
                       on_start=started, on_death=died)
-    for pid, ok, value in pool.run([(p.point_id, (p.config,)) for p in todo]):
-        row = value if ok else {"status": ERROR, "error": str(value)}
-        row["attempts"] = attempts[pid]
-        yield by_id[pid], row
+    try:
+        for pid, ok, value in pool.run([(p.point_id, (p.config,)) for p in todo]):
+            row = value if ok else {"status": ERROR, "error": str(value)}
+            row["attempts"] = attempts[pid]
+            yield by_id[pid], row
+    except WorkerStartError as exc:
+        raise SweepError(f"the local worker pool: {exc}") from None
 
 
 def _run_dask(todo: list[Point], workers: int, scheduler: str | None
