@@ -312,7 +312,7 @@ def _ode_degrading(p):
     a = p.post_yield_ratio
 
     def rhs(t, y):
-        x, xd = _cyclic(t)
+        xd = _cyclic(t)[1]
         z, e = y[0], y[1]
         nu, eta = 1 + p.delta_nu * e, 1 + p.delta_eta * e
         zd = xd / (XY * eta) * (1 - nu * abs(z) ** p.n * (p.gamma + p.beta * np.sign(xd * z)))
@@ -349,7 +349,7 @@ def test_degradation_against_solve_ivp(integration, n, beta, d_nu, d_eta):
         x = _cyclic(t)[0]
         sol = scipy.integrate.solve_ivp(_ode_degrading(p), (0, 3), [0, 0, 0], t_eval=t,
                                         rtol=1e-11, atol=1e-13, method="DOP853")
-        R, z = story.response(x)
+        z = story.response(x)[1]
         h = np.max(np.abs(np.diff(x))) / XY
         errors.append(np.max(np.abs(z - sol.y[0])))
         bound = 0.15 * h if integration == "backward_euler" else 0.1 * h * h

@@ -180,20 +180,21 @@ def _check_rig_against_twin(errors, out, ductility):
 def test_yielding_rig_matches_twin_over_4_s():
     """4 s of the default motion (0.5 g): story 1 reaches a ductility of 2.5. The rig's
     top-floor errors within 0.5 % relative of the twin's, the issue's figure (measured
-    0.12 / 0.12 / 0.08 % with the trapezoidal z; the linear rig: 0.03 %). The rest is the
-    twin's 1 ms step against the rig's 4 kHz, which yielding makes matter more. The
-    rig's energy, z at 4 kHz, against the summary's, recomputed along the 1 ms floor
-    samples: 1e-3 (measured 4e-4)."""
+    0.12 / 0.12 / 0.08 % with the trapezoidal z; the linear rig: 0.03 % over 10 s,
+    tests/test_building.py). The rest is the twin's 1 ms step against the rig's 4 kHz,
+    which yielding makes matter more. The rig's energy, z at 4 kHz, against the
+    summary's, recomputed along the 1 ms floor samples: 1e-3 (measured 4.4e-4)."""
     _check_rig_against_twin(*_rig_and_twin_errors(4.0, "trapezoidal"), ductility=2)
 
 
 @pytest.mark.slow
 def test_yielding_rig_matches_twin_over_20_s():
-    """The issue's check over 20 s (~15 s wall): ductility 6.1, errors 0.14 / 0.11 /
-    0.08 % relative apart with the trapezoidal z. With the default backward Euler the
-    twin's first-order z at 1 ms (its error 0.12 dx/x_y, dx up to 5.5 % of x_y a step)
-    puts them 0.54 / 0.43 / 0.34 % apart: the trapezoidal rule is what brings the twin
-    to the rig (docs/method.md, "Yielding stories")."""
+    """The issue's check over 20 s (a minute of wall time on a busy 2-core machine):
+    ductility 6.1, errors 0.14 / 0.11 / 0.08 % relative apart with the trapezoidal z.
+    With the default backward Euler the twin's first-order z at 1 ms (its error 0.12
+    dx/x_y, dx up to 5.5 % of x_y a step) puts them 0.54 / 0.43 / 0.34 % apart: the
+    trapezoidal rule is what brings the twin to the rig (docs/method.md, "Yielding
+    stories")."""
     _check_rig_against_twin(*_rig_and_twin_errors(20.0, "trapezoidal"), ductility=5)
 
 
