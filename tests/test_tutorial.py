@@ -55,3 +55,18 @@ def test_the_tutorial_runs_end_to_end(tmp_path):
                  "plan/plan.png", "runs/first/report.md", "runs/first/recording.rrd",
                  "design/bode.png", "c_export"):
         assert (tmp_path / path).exists(), path
+
+
+def test_the_api_examples_run(tmp_path):
+    """docs/api.md's run in five lines and controller in ten run as written."""
+    text = (ROOT / "docs" / "api.md").read_text()
+    codes = re.findall(r"^```python\n(.*?)^```$", text, re.S | re.M)
+    assert len(codes) == 2
+    assert len(codes[0].strip().splitlines()) == 5
+    assert len(codes[1].strip().splitlines()) <= 10
+    for code in codes:
+        script = tmp_path / "api_example.py"
+        script.write_text(code + "\nassert result.summary['status'] in ('ok', 'limits exceeded')\n")
+        p = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True,
+                           text=True, timeout=120)
+        assert p.returncode == 0, p.stderr[-2000:]
