@@ -45,10 +45,10 @@ from __future__ import annotations
 
 import hashlib
 import importlib
-import os
 import importlib.util
 import json
 import math
+import os
 import sys
 import tomllib
 from pathlib import Path
@@ -115,7 +115,7 @@ class ForceController:
         return path
 
     @classmethod
-    def load(cls, path, rate_hz: float | None = None) -> "ForceController":
+    def load(cls, path, rate_hz: float | None = None) -> ForceController:
         """The controller of a controller file, checked
         (:func:`load_controller`: JSON or TOML, state space or
         transfer function; with ``rate_hz`` a file made for another rate is refused).

@@ -10,7 +10,12 @@ ideal interface's "controller": the command is the reference.
 
 from __future__ import annotations
 
-from .controller_file import FILE_FORMAT, ControllerFileError, ForceController, PassThrough
+from .controller_file import (
+    FILE_FORMAT,
+    ControllerFileError,
+    ForceController,
+    PassThrough,
+)
 
 __all__ = ["FILE_FORMAT", "ControllerFileError", "ForceController", "PassThrough"]
 
