@@ -132,3 +132,21 @@ def test_a_damaged_folder_gives_a_clear_error(complete, tmp_path, capsys):
     (cut / files.SUMMARY).unlink()
     assert main(["replay", str(cut), "--print"]) == 2
     assert "no summary.json" in _error(capsys)
+
+
+def test_overwrite_clears_a_run_folder_written_before_the_marker(tmp_path, capsys):
+    """A folder holding only a run's files (summary, histories, ...) but no marker, as
+    runs wrote them before: ``--overwrite`` replaces it; one stray file of the user's and
+    it is refused."""
+    old = tmp_path / "old"
+    old.mkdir()
+    for name in (files.CONFIG, files.SUMMARY, files.HISTORIES, "stroke.png"):
+        (old / name).write_text("from an earlier version")
+    (old / "mine.txt").write_text("keep")
+    short = ["run", "--duration", "0.2", "--out", str(old), "--quiet", "--no-recording",
+             "--overwrite"]
+    assert main(short) == 2 and "not a run folder" in _error(capsys)
+    (old / "mine.txt").unlink()
+    assert main(short) == 0
+    assert (old / files.MARKER).is_file() and (old / files.SUMMARY).read_text() != \
+        "from an earlier version"

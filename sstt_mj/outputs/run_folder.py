@@ -53,6 +53,24 @@ FIGURE_FILES = ("interface_force.png", "top_floor.png", "stroke.png", "ground_mo
 """The figures :func:`sstt_mj.outputs.plots.all_figures` may write."""
 
 
+RUN_FILES = frozenset((files.CONFIG, files.HISTORIES, files.SUMMARY, files.RECORDING,
+                       files.REPORT, files.MARKER, files.INCOMPLETE, "render.mp4")
+                      + FIGURE_FILES)
+"""Every name a run folder's files may have (besides temporary ``.name.*`` files)."""
+
+
+def is_run_folder(folder) -> bool:
+    """Whether ``folder`` is a run folder: it carries the marker, or (a folder written
+    before the marker existed) it holds a ``summary.json`` or ``config.toml`` and nothing
+    but the files of a run."""
+    folder = Path(folder)
+    if (folder / files.MARKER).is_file():
+        return True
+    names = [p.name for p in folder.iterdir()]
+    return (bool({files.SUMMARY, files.CONFIG} & set(names))
+            and all(n in RUN_FILES or n.startswith(".") for n in names))
+
+
 class RunFolderError(ConfigError):
     """A run folder that cannot be written (``--out``) or read (incomplete, damaged)."""
 
@@ -69,8 +87,8 @@ def prepare(folder, overwrite: bool = False, config=None) -> Path:
     """Make ``folder`` ready for a run, before anything is simulated.
 
     ``folder`` may be missing (it is created, with its parents) or an empty directory. A
-    non-empty one needs ``overwrite`` and must carry the run-folder marker: its contents
-    are then removed. Anything else (a file, a user's own folder, a folder that cannot be
+    non-empty one needs ``overwrite`` and must be a run folder (:func:`is_run_folder`):
+    its contents are then removed. Anything else (a file, a user's own folder, a folder that cannot be
     written) raises :class:`RunFolderError` naming the path. Writes the marker,
     ``INCOMPLETE`` and, when ``config`` (a :class:`~sstt_mj.config.RunConfig`) is given,
     ``config.toml``. Returns the folder.
@@ -80,7 +98,7 @@ def prepare(folder, overwrite: bool = False, config=None) -> Path:
         raise RunFolderError(f"--out {folder}: is a file, not a folder; choose another "
                              "--out")
     if folder.is_dir() and any(folder.iterdir()):
-        if not (folder / files.MARKER).is_file():
+        if not is_run_folder(folder):
             raise RunFolderError(
                 f"--out {folder}: the folder exists, is not empty and is not a run folder "
                 f"(no {files.MARKER} marker); sstt never clears it, even with --overwrite: "
