@@ -250,6 +250,21 @@ def sweep_block():
             "![peak stroke map](docs/images/sweep_map_stroke.png)")
 
 
+def plan_block(chichi):
+    """sstt plan on the paper case: the embedded motion (and TCU068-E when present)."""
+    from sstt_mj.plan import make_plan, plan_text
+
+    out = []
+    motions = [("embedded default motion, 0.5 g", {})]
+    if chichi is not None:
+        motions.append(("TCU068-E, 0.5 g", {"file": str(chichi)}))
+    for label, motion in motions:
+        cmd = "sstt plan" + (f" --motion {Path(motion['file']).name}" if motion else "")
+        text = plan_text(make_plan(RunConfig().replace(motion=motion)))
+        out.append(f"**{label}** (`{cmd}`):\n\n{text}")
+    return "\n\n".join(out)
+
+
 def replace_block(text: str, name: str, body: str) -> str:
     pat = re.compile(rf"(<!-- numbers:{name} -->\n).*?(<!-- /numbers:{name} -->)", re.S)
     if not pat.search(text):
@@ -262,7 +277,7 @@ def main():
     ap.add_argument("--write", type=Path)
     ap.add_argument("--shared", type=Path, default=ROOT.parent / "shared")
     ap.add_argument("--only", help="comma-separated blocks to re-measure "
-                                   "(results, loop, bench, sweep, compensators, bridge, replay, force, sweep_bench); default all")
+                                   "(results, loop, bench, sweep, compensators, bridge, replay, force, sweep_bench, plan, interaction, in_stroke, force_bases, identify_bases); default all")
     a = ap.parse_args()
     chichi = a.shared / "ground_motions" / "RSN1505_CHICHI_TCU068-E.AT2"
     chichi = chichi if chichi.exists() else None
@@ -270,7 +285,11 @@ def main():
               "bench": lambda: bench_block(chichi), "sweep": sweep_block,
               "compensators": lambda: compensator_block(chichi), "bridge": bridge_block,
               "replay": lambda: replay_block(chichi), "force": force_block,
-              "sweep_bench": sweep_bench_block}
+              "sweep_bench": sweep_bench_block, "plan": lambda: plan_block(chichi)}
+    sys.path.insert(0, str(ROOT / "bench"))
+    from hydraulic_numbers import blocks as hydraulic_blocks
+
+    makers.update(hydraulic_blocks(chichi))
     names = a.only.split(",") if a.only else list(makers)
     for name in names:  # each block is written as soon as it is measured
         body = makers[name]()

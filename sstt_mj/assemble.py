@@ -306,19 +306,20 @@ def build_loop(cfg: RunConfig, building: ShearBuilding) -> CouplingLoop:
 def interaction_gain(cfg: RunConfig) -> float:
     """``g`` of the floor-velocity compensation [V per m/s]: the configured
     ``compensator.interaction_gain_v_s_per_m``, or ``-1 / v_nl`` of the hydraulic model
-    (:func:`controllers.interaction.no_load_velocity_gain`)."""
+    (:func:`controllers.interaction.no_load_velocity_gain`), times
+    ``compensator.interaction_fraction``."""
     from controllers.interaction import no_load_velocity_gain
 
     c = cfg.compensator
     if c.interaction_gain_v_s_per_m:
-        return c.interaction_gain_v_s_per_m
+        return c.interaction_fraction * c.interaction_gain_v_s_per_m
     if cfg.actuator.model != "hydraulic":
         raise ConfigError("compensator.interaction_gain_v_s_per_m: must be given (nonzero) "
                           "with the transfer-function actuator: its valve has no flow to "
                           "derive it from (the hydraulic model's is -A / (K_q k_v))")
     p = hydraulic_parameters(cfg)
-    return -1.0 / no_load_velocity_gain(p.no_load_flow_m3_s, p.valve_gain_per_command,
-                                        p.piston_area_m2)
+    return -c.interaction_fraction / no_load_velocity_gain(
+        p.no_load_flow_m3_s, p.valve_gain_per_command, p.piston_area_m2)
 
 
 def build_interaction_compensation(cfg: RunConfig, rig, controller):
@@ -459,7 +460,12 @@ def run(cfg: RunConfig, progress=None, keep_unstable: bool = False,
     actuator = loop.rig.actuator
     summary["actuator"] = {"model": type(actuator).__name__, **{
         name: int(value) for name, value in vars(actuator).items()
-        if name.endswith("_samples") and isinstance(value, int)}}
+        if name.endswith("_samples") and isinstance(value, int)}, **{
+        name: float(value) for name, value in vars(actuator).items()
+        if name.endswith("_pressure_pa") and isinstance(value, float)}}
+    if cfg.compensator.interaction != "none":
+        summary["actuator"]["interaction"] = {"kind": cfg.compensator.interaction,
+                                              "gain_v_s_per_m": interaction_gain(cfg)}
     if hasattr(loop.rig, "report"):
         summary["rig"] = loop.rig.report()
     summary["limits_exceeded"] = limits_exceeded(summary, H, cfg.cms.stroke_limit_m,

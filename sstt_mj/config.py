@@ -350,6 +350,10 @@ class CompensatorConfig:
     """``g`` of the floor-velocity compensation [V per m/s]; 0 takes ``-1 / v_nl`` of the
     hydraulic model's parameters (``v_nl = K_q k_v / A``, the free piston's velocity per
     volt). Required (nonzero) with the transfer-function actuator, which has no flow."""
+    interaction_fraction: float = 1.0
+    """The share of that gain fed back [-]: 1 compensates the natural velocity feedback
+    exactly; less leaves part of it (with a 140 kg mass and Eqn 3.2 the full gain
+    destabilises a 13 Hz mode and 0.6 does not: docs/hydraulics.md)."""
 
     def validate(self) -> None:
         w = "compensator"
@@ -357,6 +361,9 @@ class CompensatorConfig:
                f"must be one of {INTERACTIONS}")
         _check(math.isfinite(self.interaction_gain_v_s_per_m),
                f"{w}.interaction_gain_v_s_per_m", "must be a finite number")
+        _check(math.isfinite(self.interaction_fraction)
+               and 0.0 < self.interaction_fraction <= 2.0,
+               f"{w}.interaction_fraction", "must be in (0, 2]")
         _check(self.kind in COMPENSATORS, f"{w}.kind", f"must be one of {COMPENSATORS}")
         _check(0 <= self.order <= 4, f"{w}.order", "must be 0..4")
         _check(0 <= self.delay_s <= 0.5, f"{w}.delay_s", "must be in [0, 0.5] s")

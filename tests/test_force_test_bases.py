@@ -75,3 +75,21 @@ def test_bad_bases_are_refused():
         run_force_test(HYDRAULIC, base="moving", **SHORT)
     with pytest.raises(ValueError, match="table_accel"):
         run_force_test(HYDRAULIC, base="shaken", **SHORT)
+
+
+def test_the_command_line_runs_the_force_test_on_a_shaken_base(tmp_path, capsys):
+    import json
+    from pathlib import Path
+
+    from sstt_mj.cli import main
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "force_test_shaken.toml"
+    out = tmp_path / "ft"
+    assert main(["force-test", "--config", str(example), "--base", "shaken", "--duration",
+                 "2", "--interaction", "floor-velocity", "--out", str(out)]) == 0
+    s = json.loads((out / "force_test.json").read_text())
+    assert s["base"] == "shaken" and s["actuator"] == "hydraulic"
+    assert s["interaction"] == "floor-velocity"
+    assert "shaken base" in capsys.readouterr().out
+    assert main(["force-test", "--base", "free", "--duration", "1", "--steady-from", "2",
+                 "--out", str(out)]) == 2

@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 
 from sstt_mj import paper_case as paper
-from sstt_mj.config import RunConfig
+from sstt_mj.config import ConfigError, RunConfig
 from sstt_mj.outputs import files as _files
 
 
@@ -33,6 +33,15 @@ def add_force_test_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--added-delay", type=float, help="extra command delay [s]")
     p.add_argument("--load-cell", choices=["piston", "mount"],
                    help="load cell in line with the piston (default) or at the flexible mount")
+    p.add_argument("--base", choices=("fixed", "free", "shaken"), default="free",
+                   help="the cylinder on floor i with the table at rest (default, the "
+                        "paper's test), on a locked floor, or on floor i with the table "
+                        "driven by the configured motion")
+    p.add_argument("--actuator", choices=("transfer-function", "hydraulic"),
+                   help="actuator model (default: the configuration's)")
+    p.add_argument("--interaction", choices=("none", "floor-velocity"),
+                   help="compensation of the natural velocity feedback (default: the "
+                        "configuration's)")
     p.add_argument("--out", type=Path, default=Path("force_test"), help="output folder")
     p.set_defaults(func=cmd_force_test)
     return p
@@ -47,9 +56,23 @@ def cmd_force_test(a) -> int:
                              ("force_noise_rms_n", a.force_noise),
                              ("load_cell", a.load_cell)) if v is not None}
     act = {k: v for k, v in (("seal_friction_n", a.friction),
-                             ("added_delay_s", a.added_delay)) if v is not None}
-    cfg = cfg.replace(rig=dict(rig, kind="mujoco"), actuator=act)
-    result = run_force_test(cfg, a.amplitude, a.frequency, a.duration, a.steady_from)
+                             ("added_delay_s", a.added_delay),
+                             ("model", a.actuator)) if v is not None}
+    comp = {"interaction": a.interaction} if a.interaction else {}
+    cfg = cfg.replace(rig=dict(rig, kind="mujoco"), actuator=act, compensator=comp)
+    if not (a.duration > 0 and 0 <= a.steady_from < a.duration):
+        raise ConfigError(f"--duration {a.duration:g}, --steady-from {a.steady_from:g}: "
+                          "need 0 <= steady-from < duration")
+    shaking = None
+    if a.base == "shaken":
+        from sstt_mj.lab.force_test import shaking as table_motion
+
+        try:
+            shaking = table_motion(cfg, a.duration)
+        except ValueError as exc:
+            raise ConfigError(f"--base shaken: {exc}") from None
+    result = run_force_test(cfg, a.amplitude, a.frequency, a.duration, a.steady_from,
+                            base=a.base, table_accel=shaking)
     print(format_summary(result["summary"]))
     for p in write_outputs(result, a.out).values():
         print(f"wrote {p}")

@@ -352,6 +352,9 @@ class HydraulicActuator:
         Samples in which the spool sat at its limit.
     out_of_stroke_samples : int
         Samples whose stroke lay outside ``+-L`` (volumes then taken at the end).
+    peak_pressure_pa, lowest_pressure_pa : float
+        The highest and lowest chamber pressure since :meth:`reset` [Pa] (``P_s`` and 0
+        when a pressure was clipped).
     peak_outside_stroke_m : float
         The largest ``|stroke|`` of those samples [m]; 0 while the piston stayed inside.
     cylinder_half_length_m : float
@@ -394,6 +397,7 @@ class HydraulicActuator:
         self.force = self.pressure_force = self.rod_force = 0.0
         self.clamped_samples = self.spool_saturated_samples = self.out_of_stroke_samples = 0
         self.peak_outside_stroke_m = 0.0
+        self.peak_pressure_pa = self.lowest_pressure_pa = p.mid_pressure_pa
         self._buf = [0.0] * max(self._nd, 1)
         self._k = 0
 
@@ -484,6 +488,14 @@ class HydraulicActuator:
                 n2, clamped = ps, True
             p1, p2 = n1, n2
         self.spool, self._spool_rate, self.p1, self.p2 = x, xd, p1, p2
+        if p1 > self.peak_pressure_pa:
+            self.peak_pressure_pa = p1
+        if p2 > self.peak_pressure_pa:
+            self.peak_pressure_pa = p2
+        if p1 < self.lowest_pressure_pa:
+            self.lowest_pressure_pa = p1
+        if p2 < self.lowest_pressure_pa:
+            self.lowest_pressure_pa = p2
         if clamped:
             self.clamped_samples += 1
         if saturated:

@@ -295,7 +295,9 @@ def figure(result: dict, path) -> Path:
 def format_summary(s: dict) -> str:
     m, an, d, fl = s["measured"], s["analytical"], s["displacement"], s["floor_force"]
     lines = [f"force test: {s['amplitude_n']:g} N at {s['frequency_hz']:g} Hz, "
-             f"{s['duration_s']:g} s (fits from {s['steady_from_s']:g} s); mismatch "
+             f"{s['duration_s']:g} s (fits from {s['steady_from_s']:g} s); {s['actuator']} "
+             f"actuator (interaction compensation: {s['interaction']}), cylinder on a "
+             f"{s['base']} base; mismatch "
              + ", ".join(f"{k} = {v:g}" for k, v in s["mismatch"].items()),
              "                      amplitude ratio   phase lag [deg]"]
     lines.append(f"  measured            {m['amplitude_ratio']:12.4f}   {m['phase_lag_deg']:12.2f}")

@@ -1,0 +1,168 @@
+"""The README's numbers on the hydraulic actuator, measured (used by readme_numbers.py).
+
+    .venv/bin/python bench/hydraulic_numbers.py [--only in_stroke,interaction,...]
+
+Blocks:
+
+``interaction``
+    The linear analysis (:mod:`sstt_mj.lab.interaction`): the least-damped pole of the force
+    loop on the free floor and of the whole substructured test, by actuator, controlled
+    mass and compensation of the natural velocity feedback.
+``in_stroke``
+    The in-stroke case on the MuJoCo rig with its end stops in place (Chi-Chi TCU068-E at
+    0.2 g, high-passed at 0.5 Hz, the paper's 52.7 kg): transfer function, hydraulic, and
+    hydraulic with the floor-velocity compensation, each with every compensator of the
+    interface force.
+``force_bases``
+    The paper's force test (89 N at 6 Hz) with the cylinder on a locked floor, on the free
+    floor and on the building shaken by the embedded motion (0.1 g, high-passed at 0.5 Hz),
+    for the three actuators; the Fig. 7-like figure docs/images/force_test_bases.png.
+``identify_bases``
+    ``sstt identify --virtual --plant mujoco`` on the hydraulic rig, locked and free floor:
+    the white-noise FRF against Eqn 3.1.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from sstt_mj import assemble
+from sstt_mj.config import RunConfig
+
+ROOT = Path(__file__).resolve().parents[1]
+ACTUATORS = (("transfer function (Eqn 3.1)", "transfer-function", "none"),
+             ("hydraulic", "hydraulic", "none"),
+             ("hydraulic + floor-velocity comp.", "hydraulic", "floor-velocity"))
+IN_STROKE = {"highpass_hz": 0.5}
+IN_STROKE_MASS_KG = 140.0
+
+
+def _fmt(x, nd=2):
+    return "n/a" if x is None or x != x else f"{x:.{nd}f}"
+
+
+def interaction_block() -> str:
+    from sstt_mj.lab.interaction import analyse
+
+    lines = ["| actuator | controlled mass [kg] | force loop on the free floor: least-damped "
+             "pole | substructured test: least-damped pole |", "|---|---|---|---|"]
+    for label, model, inter in ACTUATORS:
+        for mass in (52.7, 140.0):
+            cfg = RunConfig().replace(rig={"kind": "mujoco"}, cms={"mass_kg": mass},
+                                      actuator={"model": model},
+                                      compensator={"interaction": inter})
+            a = analyse(cfg)
+            cells = []
+            for key in ("force_loop_on_free_floor", "substructured_test"):
+                p = a[key]
+                word = "stable" if p["stable"] else "**unstable**"
+                cells.append(f"{p['frequency_hz']:.2f} Hz, {p['growth_per_s']:+.2f} /s "
+                             f"(damping {100 * p['damping_ratio']:+.2f} %): {word}")
+            lines.append(f"| {label} | {mass:g} | {cells[0]} | {cells[1]} |")
+    return "\n".join(lines)
+
+
+def in_stroke_block(chichi) -> str:
+    if chichi is None:
+        return "(needs ../shared/ground_motions/RSN1505_CHICHI_TCU068-E.AT2)"
+    lines = ["| actuator | compensator | status | top RMS err. disp / vel / acc [%] | J1 [ms] | "
+             "J2 [%] | J3 [%] | peak stroke [mm] (limit +-78) | chamber pressures [MPa] "
+             "(0 to 20.7) | spool saturated [samples] |", "|" + "---|" * 10]
+    for label, model, inter in ACTUATORS:
+        for kind in ("none", "polynomial", "feedforward", "adaptive"):
+            cfg = RunConfig().replace(rig={"kind": "mujoco"},
+                                      motion={"file": str(chichi), **IN_STROKE},
+                                      actuator={"model": model},
+                                      compensator={"kind": kind, "interaction": inter})
+            s = assemble.run(cfg, keep_unstable=True).summary
+            top, j, st, act = (s["rms_error_percent"]["top"], s["interface_force"],
+                               s["stroke"], s["actuator"])
+            status = s["status"]
+            if status == "unstable":
+                status = f"unstable at {s['unstable_at_s']:.1f} s"
+            elif status == "limits exceeded":
+                status += ": " + ", ".join(e["name"] for e in s["limits_exceeded"])
+            pressures = (f"{act['lowest_pressure_pa'] / 1e6:.1f} - "
+                         f"{act['peak_pressure_pa'] / 1e6:.1f}"
+                         if "peak_pressure_pa" in act else "-")
+            lines.append(
+                f"| {label} | {kind} | {status} | {_fmt(top['displacement'])} / "
+                f"{_fmt(top['velocity'])} / {_fmt(top['acceleration'])} | "
+                f"{_fmt(j['J1_ms'], 1)} | {_fmt(j['J2_percent'])} | {_fmt(j['J3_percent'])} | "
+                f"{st['peak_mm']:.1f} | {pressures} | "
+                f"{act.get('spool_saturated_samples', '-')} |")
+    return ("\n".join(lines) + "\n\n(Chi-Chi TCU068-E at 0.2 g, high-passed at 0.5 Hz, "
+            "the paper's 52.7 kg, MuJoCo rig with its end stops in place; `make "
+            "readme-numbers`)")
+
+
+def force_bases_block() -> str:
+    from sstt_mj.lab.force_test import interaction_figure, interaction_study
+
+    shake = RunConfig().replace(motion={"target_pga_g": 0.1, "highpass_hz": 0.5})
+    results = interaction_study(shaken_by=shake)
+    images = ROOT / "docs" / "images"
+    images.mkdir(parents=True, exist_ok=True)
+    interaction_figure(results, images / "force_test_bases.png")
+    lines = ["| actuator | cylinder on | amplitude ratio | phase lag [deg] | residual "
+             "vibration [N RMS] at [Hz] | peak stroke [mm] |", "|---|---|---|---|---|---|"]
+    where = {"fixed": "a locked floor", "free": "floor 2, table at rest",
+             "shaken": "floor 2, table shaken"}
+    for (label, base), res in results.items():
+        s = res["summary"]
+        m = s["measured"]
+        lines.append(f"| {label} | {where[base]} | {m['amplitude_ratio']:.3f} | "
+                     f"{m['phase_lag_deg']:.1f} | {m['residual_rms_n']:.2f} at "
+                     f"{m['residual_dominant_hz']:.1f} | "
+                     f"{1e3 * s['displacement']['peak_stroke_m']:.1f} |")
+    return ("\n".join(lines) + "\n\n(89 N at 6 Hz for 5 s, fits from 1 s; shaken: the "
+            "embedded motion at 0.1 g, high-passed at 0.5 Hz)\n\n"
+            "![force test on three bases](docs/images/force_test_bases.png)")
+
+
+def identify_bases_block(duration_s: float = 20.0) -> str:
+    import tempfile
+
+    from controllers.identification import identify, white_noise_test
+    from sstt_mj.lab.identification import mujoco_rig_plant
+    from sstt_mj.paper_case import plant_tf
+
+    freqs = (1.0, 5.0, 10.0, 20.0, 40.0)
+    lines = ["| floor under the cylinder | " + " | ".join(
+        f"{f:g} Hz: FRF - Eqn 3.1 [dB / deg]" for f in freqs) + " |",
+        "|---|" + "---|" * len(freqs)]
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "hydraulic.toml"
+        path.write_text('[rig]\nkind = "mujoco"\n[actuator]\nmodel = "hydraulic"\n')
+        for base, label in (("fixed", "locked"), ("free", "free (the paper's floor 2)")):
+            plant = mujoco_rig_plant(path, 4000.0, base)
+            x, y = white_noise_test(plant, duration_s, 4000.0, rms_v=1.0, seed=0)
+            r = identify(x, y, 4000.0, orders=(2, 6), lead_samples=0.5, reference=plant_tf())
+            e = r["frf_vs_reference"]
+            lines.append(f"| {label} | " + " | ".join(
+                f"{e[f]['gain_error_db']:+.2f} / {e[f]['phase_error_deg']:+.1f}"
+                for f in freqs) + " |")
+    return ("\n".join(lines) + f"\n\n(`sstt identify --virtual --plant mujoco --base fixed|"
+            f"free --duration {duration_s:g}` with `[actuator] model = \"hydraulic\"`)")
+
+
+def blocks(chichi) -> dict:
+    """The blocks' makers, by README block name."""
+    return {"interaction": interaction_block, "in_stroke": lambda: in_stroke_block(chichi),
+            "force_bases": force_bases_block, "identify_bases": identify_bases_block}
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--shared", type=Path, default=ROOT.parent / "shared")
+    ap.add_argument("--only")
+    a = ap.parse_args()
+    chichi = a.shared / "ground_motions" / "RSN1505_CHICHI_TCU068-E.AT2"
+    makers = blocks(chichi if chichi.exists() else None)
+    for name in (a.only.split(",") if a.only else makers):
+        print(f"## {name}\n{makers[name]()}\n", flush=True)
+
+
+if __name__ == "__main__":
+    main()
