@@ -496,7 +496,7 @@ def plan_text(plan: Plan) -> str:
     cfg, c = plan.config, plan.configured
     out = []
     bad = [d for d in c.demands if not d.within]
-    motion = cfg.motion.file or "the embedded default motion"
+    motion = Path(cfg.motion.file).name if cfg.motion.file else "the embedded default motion"
     if plan.feasible:
         out.append(f"**Feasible**: {motion} at {cfg.motion.target_pga_g:g} g is inside "
                    "every limit of the table and of the controlled mass.")
