@@ -4,7 +4,8 @@
 
 Prints, for ``IdentifiedActuator`` (Eqn 3.1, balanced ZOH state space) and
 ``HydraulicActuator`` (the fitted set, 2 sub-steps), the microseconds per ``step`` call
-(best of ``--repeat`` runs of ``--calls`` calls with a moving command and piston), and the
+(best of ``--repeat`` runs of ``--calls`` calls with a moving command and piston), the
+microseconds per physics sample of the controller's and the rig's step with each, and the
 wall time of the coupling loop on the MuJoCo rig (the embedded default motion at PGA 0.5 g,
 end stops off, ``--duration`` s) with each, and the ratios.
 """
@@ -43,6 +44,29 @@ def step_us(actuator, calls: int, repeat: int) -> float:
     return best / calls * 1e6
 
 
+def parts_us(cfg: RunConfig, calls: int, repeat: int) -> dict[str, float]:
+    """Best microseconds per physics sample of the controller's step and of the rig's step
+    (MuJoCo, the table drive, the sensors and the actuator inside it), on the rig at rest
+    with a moving command."""
+    loop = build_loop(cfg, building_from(cfg))
+    rig, ctrl = loop.rig, loop.controller
+    u = [0.05 * math.sin(0.01 * k) for k in range(1000)]
+    out = {}
+    for name, call in (("controller.step", lambda j: ctrl.step(u[j], 0.0)),
+                       ("rig.step (MuJoCo, table, sensors, actuator)",
+                        lambda j: rig.step(u[j], 0.0))):
+        best = math.inf
+        for _ in range(repeat):
+            rig.reset(0.0)
+            ctrl.reset()
+            t0 = time.perf_counter()
+            for k in range(calls):
+                call(k % 1000)
+            best = min(best, time.perf_counter() - t0)
+        out[name] = best / calls * 1e6
+    return out
+
+
 def loop_wall_s(cfg: RunConfig, repeat: int) -> tuple[float, float]:
     """(simulated s, best wall s) of the coupling loop alone."""
     motion, _ = prepare_motion(cfg)
@@ -70,6 +94,11 @@ def main(argv=None) -> int:
     for m, t in us.items():
         print(f"  {m:18s} {t:7.2f}")
     print(f"  hydraulic / transfer-function: {us['hydraulic'] / us['transfer-function']:.2f}")
+    calls = max(args.calls // 5, 1000)
+    print(f"per physics sample, best of {args.repeat} x {calls} calls [us]")
+    for m, c in cfgs.items():
+        for part, t in parts_us(c, calls, args.repeat).items():
+            print(f"  {m:18s} {part:45s} {t:7.2f}")
     walls = {m: loop_wall_s(c, args.repeat) for m, c in cfgs.items()}
     print(f"coupling loop on the MuJoCo rig, embedded motion, best of {args.repeat} [s wall]")
     for m, (sim, wall) in walls.items():

@@ -10,9 +10,9 @@ Blocks:
     mass and compensation of the natural velocity feedback.
 ``in_stroke``
     The in-stroke case on the MuJoCo rig with its end stops in place (Chi-Chi TCU068-E at
-    0.2 g, high-passed at 0.5 Hz, the paper's 52.7 kg): transfer function, hydraulic, and
-    hydraulic with the floor-velocity compensation, each with every compensator of the
-    interface force.
+    0.5 g, high-passed at 0.5 Hz, 140 kg): transfer function, hydraulic, and hydraulic with
+    the floor-velocity compensation at its full and at 0.6 of its gain, each with every
+    compensator of the interface force.
 ``force_bases``
     The paper's force test (89 N at 6 Hz) with the cylinder on a locked floor, on the free
     floor and on the building shaken by the embedded motion (0.1 g, high-passed at 0.5 Hz),
@@ -31,9 +31,11 @@ from sstt_mj import assemble
 from sstt_mj.config import RunConfig
 
 ROOT = Path(__file__).resolve().parents[1]
-ACTUATORS = (("transfer function (Eqn 3.1)", "transfer-function", "none"),
-             ("hydraulic", "hydraulic", "none"),
-             ("hydraulic + floor-velocity comp.", "hydraulic", "floor-velocity"))
+ACTUATORS = (("transfer function (Eqn 3.1)", "transfer-function", "none", 1.0),
+             ("hydraulic", "hydraulic", "none", 1.0),
+             ("hydraulic + floor-velocity comp.", "hydraulic", "floor-velocity", 1.0),
+             ("hydraulic + 0.6 x floor-velocity comp.", "hydraulic", "floor-velocity", 0.6))
+"""(label, ``actuator.model``, ``compensator.interaction``, ``interaction_fraction``)."""
 IN_STROKE = {"highpass_hz": 0.5}
 IN_STROKE_MASS_KG = 140.0
 
@@ -47,11 +49,12 @@ def interaction_block() -> str:
 
     lines = ["| actuator | controlled mass [kg] | force loop on the free floor: least-damped "
              "pole | substructured test: least-damped pole |", "|---|---|---|---|"]
-    for label, model, inter in ACTUATORS:
+    for label, model, inter, frac in ACTUATORS:
         for mass in (52.7, 140.0):
             cfg = RunConfig().replace(rig={"kind": "mujoco"}, cms={"mass_kg": mass},
                                       actuator={"model": model},
-                                      compensator={"interaction": inter})
+                                      compensator={"interaction": inter,
+                                                   "interaction_fraction": frac})
             a = analyse(cfg)
             cells = []
             for key in ("force_loop_on_free_floor", "substructured_test"):
@@ -69,12 +72,13 @@ def in_stroke_block(chichi) -> str:
     lines = ["| actuator | compensator | status | top RMS err. disp / vel / acc [%] | J1 [ms] | "
              "J2 [%] | J3 [%] | peak stroke [mm] (limit +-78) | chamber pressures [MPa] "
              "(0 to 20.7) | spool saturated [samples] |", "|" + "---|" * 10]
-    for label, model, inter in ACTUATORS:
+    for label, model, inter, frac in ACTUATORS:
         for kind in ("none", "polynomial", "feedforward", "adaptive"):
-            cfg = RunConfig().replace(rig={"kind": "mujoco"},
+            cfg = RunConfig().replace(rig={"kind": "mujoco"}, cms={"mass_kg": IN_STROKE_MASS_KG},
                                       motion={"file": str(chichi), **IN_STROKE},
                                       actuator={"model": model},
-                                      compensator={"kind": kind, "interaction": inter})
+                                      compensator={"kind": kind, "interaction": inter,
+                                                   "interaction_fraction": frac})
             s = assemble.run(cfg, keep_unstable=True).summary
             top, j, st, act = (s["rms_error_percent"]["top"], s["interface_force"],
                                s["stroke"], s["actuator"])
@@ -92,8 +96,8 @@ def in_stroke_block(chichi) -> str:
                 f"{_fmt(j['J1_ms'], 1)} | {_fmt(j['J2_percent'])} | {_fmt(j['J3_percent'])} | "
                 f"{st['peak_mm']:.1f} | {pressures} | "
                 f"{act.get('spool_saturated_samples', '-')} |")
-    return ("\n".join(lines) + "\n\n(Chi-Chi TCU068-E at 0.2 g, high-passed at 0.5 Hz, "
-            "the paper's 52.7 kg, MuJoCo rig with its end stops in place; `make "
+    return ("\n".join(lines) + f"\n\n(Chi-Chi TCU068-E at 0.5 g, high-passed at 0.5 Hz, "
+            f"{IN_STROKE_MASS_KG:g} kg, MuJoCo rig with its end stops in place; `make "
             "readme-numbers`)")
 
 
