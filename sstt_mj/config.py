@@ -846,8 +846,12 @@ class RunConfig:
 
     @classmethod
     def load(cls, path) -> "RunConfig":
-        return cls.from_dict(resolve_paths(read_toml(path), Path(path).resolve().parent),
-                             where=str(path))
+        data = read_toml(path)
+        try:
+            data = resolve_paths(data, Path(path).resolve().parent)
+        except ConfigError as exc:
+            raise ConfigError(f"{path}: {exc}") from None
+        return cls.from_dict(data, where=str(path))
 
     def replace(self, **sections: dict[str, Any]) -> "RunConfig":
         """A copy with some fields changed: ``cfg.replace(motion={"target_pga_g": 0.3})``."""
