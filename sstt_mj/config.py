@@ -229,9 +229,11 @@ class StructureConfig:
 @dataclass(frozen=True)
 class MotionConfig:
     file: str = ""
-    """Path of an AT2, two-column or CSV record; empty for the embedded default."""
+    """Path of an AT2, two-column or CSV record (relative: to the configuration file's
+    folder); empty for the embedded default."""
     units: str = ""
-    """Units of a two-column/CSV file ("g", "m/s2", "cm/s2", "mm/s2"); empty: g or header."""
+    """Units of a two-column/CSV file ("g", "m/s2", "cm/s2", "mm/s2"); empty: g for a
+    two-column file, the header's for a CSV file (one that names none is refused)."""
     target_pga_g: float = paper.TARGET_PGA_G
     """Scale the record to this PGA [g]; 0 keeps the record as it is."""
     baseline_order: int = -1

@@ -46,3 +46,16 @@ def test_bad_files_are_refused_with_the_key_named(tmp_path, text, where):
 def test_missing_file():
     with pytest.raises(ConfigError, match="file not found"):
         RunConfig.load("/nonexistent/config.toml")
+
+
+def test_guard_keys_are_in_the_file_and_round_trip(tmp_path):
+    """The resource guards are ordinary keys: written into a run's config.toml with their
+    defaults, and an override survives the file."""
+    text = RunConfig().to_toml()
+    for key in ("max_floors = 100", "max_steps = 1000000", "max_samples = 1000000"):
+        assert key in text
+    c = RunConfig().replace(structure={"floors": 120, "max_floors": 120},
+                            integration={"max_steps": 5}, motion={"max_samples": 10})
+    assert RunConfig.load(c.save(tmp_path / "config.toml")) == c
+    with pytest.raises(ConfigError, match=r"integration\.max_steps: must be >= 1"):
+        RunConfig().replace(integration={"max_steps": 0})
