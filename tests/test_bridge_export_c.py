@@ -54,7 +54,7 @@ pytestmark = pytest.mark.skipif(GCC is None, reason="gcc not on this machine")
 
 
 def _compile(tmp_path, ctrl, prefix):
-    paths = export(ctrl, tmp_path, prefix)
+    paths = export(ctrl, tmp_path, prefix, unclamped=ctrl.command_limit is None)
     driver = write_driver(tmp_path, prefix)
     exe = tmp_path / prefix
     subprocess.run([GCC, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic",

@@ -129,10 +129,10 @@ def test_identify_plant_and_its_deprecated_spelling(capsys):
 
 
 @pytest.mark.parametrize("argv, rig, link, note", [
-    ([], "twin", "inprocess", ""),
+    ([], None, "inprocess", ""),                     # None: the configuration's rig.kind
     (["--rig", "mujoco"], "mujoco", "inprocess", ""),
-    (["--link", "udp"], "twin", "udp", ""),
-    (["--rig", "udp"], "twin", "udp", "sstt: note: --rig udp is deprecated; use --link udp\n"),
+    (["--link", "udp"], None, "udp", ""),
+    (["--rig", "udp"], None, "udp", "sstt: note: --rig udp is deprecated; use --link udp\n"),
     (["--rig", "inprocess", "--rig-kind", "mujoco"], "mujoco", "inprocess",
      "sstt: note: --rig inprocess is deprecated; use --link inprocess\n"
      "sstt: note: --rig-kind is deprecated; use --rig\n"),

@@ -156,9 +156,9 @@ def test_sstt_plan_command(tmp_path, capsys):
     data = json.loads((out / "plan.json").read_text())
     assert data["feasible"] is False
     assert main(["plan", "--duration", "3", "--no-remedies", "--out", str(out), "--quiet",
-                 "--strict"]) == 1
+                 "--strict", "--overwrite"]) == 1
     capsys.readouterr()
-    assert main(["plan", "--margin", "2", "--out", str(out), "--quiet"]) == 2
+    assert main(["plan", "--margin", "2", "--out", str(out), "--quiet", "--overwrite"]) == 2
     assert "sstt: error: plan margin" in capsys.readouterr().err
 
 

@@ -57,10 +57,23 @@ from sstt_mj.motion.records import GroundMotionError  # noqa: E402
 GROUPS = (run, outputs, sweep, design, identify, bridge, lab, actuator, plan)
 
 
+def _version() -> str:
+    """The installed package's version (its metadata), else ``sstt_mj.__version__``."""
+    from importlib import metadata
+
+    import sstt_mj
+
+    try:
+        return metadata.version("sstt_mj")
+    except metadata.PackageNotFoundError:
+        return sstt_mj.__version__
+
+
 def parser() -> argparse.ArgumentParser:
     """The ``sstt`` parser with every command group's subcommands."""
     p = argparse.ArgumentParser(prog="sstt", description=(
         "Virtual lab for substructure shake table tests with inertial force control."))
+    p.add_argument("--version", action="version", version=f"sstt {_version()}")
     sub = p.add_subparsers(dest="command", required=True)
     for group in GROUPS:
         group.register(sub)

@@ -30,9 +30,11 @@ def register(subparsers) -> None:
                         "stored fit to Eqn 3.1")
     p.add_argument("--max-iterations", type=int, default=2000,
                    help="most evaluations of the residual (default 2000)")
-    p.add_argument("--out", type=Path, default=Path("actuator_fit.json"),
+    p.add_argument("--out", type=Path,
                    help="parameter file to write, for [actuator] parameters_file "
-                        "(default: actuator_fit.json)")
+                        "(default: runs/<time>_fit-actuator/actuator_fit.json); an "
+                        "existing file needs --overwrite")
+    p.add_argument("--overwrite", action="store_true", help="replace the file at --out")
     p.set_defaults(func=cmd_fit_actuator)
 
 
@@ -45,6 +47,10 @@ def cmd_fit_actuator(a) -> int:
         raise UsageError(f"--mass must be > 0, got {a.mass:g}")
     if a.max_iterations < 1:
         raise UsageError(f"--max-iterations must be >= 1, got {a.max_iterations}")
+    from sstt_mj.outputs import run_folder
+
+    out = (run_folder.check_out_file(a.out, a.overwrite) if a.out is not None
+           else run_folder.stamped_out("fit-actuator") / "actuator_fit.json")
     if a.plant is None:
         target, name = paper.plant_tf(), "Eqn 3.1"
     else:
@@ -56,7 +62,9 @@ def cmd_fit_actuator(a) -> int:
     base = HydraulicParameters() if a.from_defaults else FITTED
     res = hf.fit(target, a.mass, base, max_nfev=a.max_iterations)
     print("\n".join(hf.report_lines(res, name)))
-    path = hf.write_parameters(res, a.out, name)
+    if a.out is None:
+        run_folder.claim(out.parent, "sstt fit-actuator")
+    path = hf.write_parameters(res, out, name)
     print(f"wrote {path} (use it with [actuator] model = \"hydraulic\", "
           f"parameters_file = \"{path}\")")
     return 0

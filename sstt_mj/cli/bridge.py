@@ -181,9 +181,10 @@ def add_host_parser(subparsers) -> argparse.ArgumentParser:
     _common(p)
     p.add_argument("--link", choices=LINKS, default="inprocess",
                    help="the host's link to its target: in this process or over UDP")
-    p.add_argument("--rig", choices=RIG_KINDS + LINKS, default="twin",
+    p.add_argument("--rig", choices=RIG_KINDS + LINKS, default=None,
                    action=_RigOrOldLink, metavar="{" + ",".join(RIG_KINDS) + "}",
-                   help="in-process link: the experimental substructure")
+                   help="in-process link: the experimental substructure (default: the "
+                        "configuration's rig.kind)")
     add_deprecated(p, "--rig-kind", "--rig", "rig", choices=RIG_KINDS)
     p.add_argument("--peer", help="udp link: the target's HOST:PORT")
     p.add_argument("--bind", default="127.0.0.1:0",
@@ -220,7 +221,7 @@ def cmd_host(a) -> int:
             key = _auth_key(a, bind[0])
             link = UdpTarget(parse_address(a.peer), bind, key=key)
         else:
-            link = InProcessTarget(make_engine(cfg, a.rig, limits=limits,
+            link = InProcessTarget(make_engine(cfg, a.rig or cfg.rig.kind, limits=limits,
                                                stroke_limit_m=a.stroke_limit))
         res = run_config(cfg, link, limits=limits, log_path=a.log, block_cycles=a.block,
                          paced=not a.no_pace)
@@ -242,20 +243,39 @@ def add_export_parser(subparsers) -> argparse.ArgumentParser:
     _common(p)
     p.add_argument("--controller", help="controller file to export instead (JSON or TOML, "
                    "docs/controllers.md); default: the configured controller")
-    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--out", help="output folder (default runs/<time>_export-c); must be "
+                   "new or empty, see --overwrite")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the folder at --out (only one sstt wrote)")
     p.add_argument("--prefix", default="sstt_ctrl", help="C identifier prefix")
+    p.add_argument("--unclamped", action="store_true",
+                   help="emit a controller without a valve-command clamp (refused "
+                        "otherwise when the controller has no command limit)")
     p.set_defaults(func=cmd_export_c)
     return p
 
 
 def cmd_export_c(a) -> int:
-    from hardware_bridge.export_c import export
+    from hardware_bridge.export_c import check_prefix, export
     from sstt_mj.assemble import lti_controller
+
+    from sstt_mj.outputs import run_folder
 
     cfg = _config(a)   # its [controller] (a file, or a class with to_lti()), else Eqn 3.2
     ctrl = _load_controller(a.controller, cfg) if a.controller else lti_controller(cfg)
     try:
-        paths = export(ctrl, a.out, a.prefix)
+        check_prefix(a.prefix)
+        if ctrl.command_limit is None and not a.unclamped:
+            raise ValueError(
+                f"the controller {ctrl.name!r} has no valve-command limit, so the C step "
+                "would never clamp its output: give the controller file a command_limit "
+                "(or set interface.command_limit_v), or pass --unclamped knowingly")
+    except CONTROLLER_ERRORS as exc:
+        raise UsageError(f"export-c: {exc}") from None
+    out = run_folder.claim(a.out or run_folder.stamped_out("export-c"), "sstt export-c",
+                           a.overwrite)
+    try:
+        paths = export(ctrl, out, a.prefix, unclamped=a.unclamped)
     except CONTROLLER_ERRORS as exc:
         raise UsageError(f"export-c: {exc}") from None
     for path in paths.values():

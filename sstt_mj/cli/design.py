@@ -53,7 +53,10 @@ def add_design_parser(subparsers) -> argparse.ArgumentParser:
                    "actuator.plant_file and [controller] are analysed beside the paper's")
     p.add_argument("--controller", type=Path, help="controller file (JSON or TOML, state "
                    "space or transfer function at the rig's rate) analysed beside Eqn 3.2")
-    p.add_argument("--out", type=Path, default=Path("design"), help="output folder")
+    p.add_argument("--out", type=Path, help="output folder (default runs/<time>_design); "
+                   "must be new or empty, see --overwrite")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the folder at --out (only one sstt wrote)")
     p.set_defaults(func=cmd_design)
     return p
 
@@ -134,6 +137,9 @@ def cmd_design(a) -> int:
         format_table,
     )
 
+    from sstt_mj.outputs import run_folder
+
+    out = run_folder.check_out(a.out or run_folder.stamped_out("design"), a.overwrite)
     P, rate = paper.plant_tf(), paper.CONTROL_RATE_HZ
     if a.den is not None:
         cases = [("user", P, paper.controller_tf(den=list(a.den)))]
@@ -172,7 +178,8 @@ def cmd_design(a) -> int:
     for line in _stability_lines(checks, rate):
         print(line)
     bw = paper.CLAIMED_BANDWIDTH_HZ
-    png = bode_figure(Path(a.out) / "bode.png", cases, rate, a.discretization,
+    run_folder.claim(out, "sstt design", a.overwrite)
+    png = bode_figure(out / "bode.png", cases, rate, a.discretization,
                       marks_hz=(MINIMAL_LAG_UP_TO_HZ, bw),
                       notes={bw: f" {bw:g} Hz: paper's 'bandwidth'"},
                       title="CMS force loop, reference to measured force (cf. paper Fig. 4)")

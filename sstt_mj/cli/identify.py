@@ -60,7 +60,10 @@ def add_identify_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--orders", type=_ints, default=(2, 6), help="NUM,DEN (default 2,6)")
     p.add_argument("--lead", type=float, default=None,
                    help="force lead in samples (default: 0.5 virtual, 0 file)")
-    p.add_argument("--out", type=Path, default=Path("identify"), help="output folder")
+    p.add_argument("--out", type=Path, help="output folder (default runs/<time>_identify); "
+                   "must be new or empty, see --overwrite")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the folder at --out (only one sstt wrote)")
     p.set_defaults(func=cmd_identify)
     return p
 
@@ -72,6 +75,9 @@ def cmd_identify(a) -> int:
                                             white_noise_test)
     from sstt_mj.lab.identification import mujoco_rig_plant, virtual_actuator
 
+    from sstt_mj.outputs import run_folder
+
+    out = run_folder.check_out(a.out or run_folder.stamped_out("identify"), a.overwrite)
     rate = float(a.rate)
     if a.virtual:
         if a.base != "free" and a.plant != "mujoco":
@@ -97,7 +103,8 @@ def cmd_identify(a) -> int:
     e = result["fit_vs_frf"]
     print(f"fit vs FRF over the band: max {e['max_gain_error_db']:.3f} dB, "
           f"{e['max_phase_error_deg']:.2f} deg")
-    for p in write_outputs(result, a.out).values():
+    run_folder.claim(out, "sstt identify", a.overwrite)
+    for p in write_outputs(result, out).values():
         print(f"wrote {p}")
     return 0
 

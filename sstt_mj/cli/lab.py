@@ -9,6 +9,7 @@ from pathlib import Path
 from sstt_mj import paper_case as paper
 from sstt_mj.config import ConfigError, RunConfig
 from sstt_mj.outputs import files as _files
+from sstt_mj.outputs import run_folder
 
 
 def register(subparsers) -> None:
@@ -42,7 +43,10 @@ def add_force_test_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--interaction", choices=("none", "floor-velocity"),
                    help="compensation of the natural velocity feedback (default: the "
                         "configuration's)")
-    p.add_argument("--out", type=Path, default=Path("force_test"), help="output folder")
+    p.add_argument("--out", type=Path, help="output folder (default "
+                   "runs/<time>_force-test); must be new or empty, see --overwrite")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the folder at --out (only one sstt wrote)")
     p.set_defaults(func=cmd_force_test)
     return p
 
@@ -51,6 +55,7 @@ def cmd_force_test(a) -> int:
     """Run the test, print the numbers, write ``force_test.png`` and ``force_test.json``."""
     from sstt_mj.lab.force_test import format_summary, run_force_test, write_outputs
 
+    out = run_folder.check_out(a.out or run_folder.stamped_out("force-test"), a.overwrite)
     cfg = RunConfig.load(a.config) if a.config else RunConfig()
     rig = {k: v for k, v in (("mount_stiffness_n_per_m", a.mount_stiffness),
                              ("force_noise_rms_n", a.force_noise),
@@ -74,7 +79,8 @@ def cmd_force_test(a) -> int:
     result = run_force_test(cfg, a.amplitude, a.frequency, a.duration, a.steady_from,
                             base=a.base, table_accel=shaking)
     print(format_summary(result["summary"]))
-    for p in write_outputs(result, a.out).values():
+    run_folder.claim(out, "sstt force-test", a.overwrite)
+    for p in write_outputs(result, out).values():
         print(f"wrote {p}")
     return 0
 
@@ -86,7 +92,10 @@ def add_rig_frf_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=60.0, help="test length [s]")
     p.add_argument("--rms", type=float, default=200.0, help="reference RMS [N]")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", type=Path, default=Path("rig_frf"), help="output folder")
+    p.add_argument("--out", type=Path, help="output folder (default runs/<time>_rig-frf); "
+                   "must be new or empty, see --overwrite")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the folder at --out (only one sstt wrote)")
     p.set_defaults(func=cmd_rig_frf)
     return p
 
@@ -95,11 +104,11 @@ def cmd_rig_frf(a) -> int:
     """Measure, print the errors at 0.5-30 Hz, write ``rig_frf.png`` and ``rig_frf.json``."""
     from sstt_mj.lab.frf import figure, format_errors, measure
 
+    out = run_folder.check_out(a.out or run_folder.stamped_out("rig-frf"), a.overwrite)
     cfg = RunConfig.load(a.config) if a.config else None
     result = measure(cfg, a.duration, a.rms, seed=a.seed)
     print(format_errors(result))
-    out = Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
+    run_folder.claim(out, "sstt rig-frf", a.overwrite)
     png = figure(result, out / "rig_frf.png")
     js = out / "rig_frf.json"
     _files.write_text(js, json.dumps({k: result[k] for k in ("duration_s", "rms_n", "band_hz",

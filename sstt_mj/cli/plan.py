@@ -4,8 +4,6 @@ the high-pass corner and the controlled mass that would bring it inside, measure
 
 from __future__ import annotations
 
-import datetime as _dt
-import re
 import sys
 from pathlib import Path
 
@@ -29,7 +27,10 @@ def register(subparsers) -> None:
     p.add_argument("--no-remedies", action="store_true",
                    help="only the demands of the test as configured (one run)")
     p.add_argument("--out", type=Path,
-                   help="folder for plan.md, plan.json, plan.png (default runs/plan_<time>)")
+                   help="folder for plan.md, plan.json, plan.png (default "
+                        "runs/<time>_plan_<motion>); must be new or empty, see --overwrite")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the folder at --out (only one sstt wrote)")
     p.add_argument("--strict", action="store_true",
                    help="exit 1 when the test as configured is infeasible")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -54,12 +55,14 @@ def cmd_plan(a) -> int:
     from sstt_mj.outputs.status import LIMITS_EXCEEDED, OK, exit_code
     from sstt_mj.plan import make_plan, plan_text, write_plan
 
+    from sstt_mj.outputs import run_folder
+
     cfg = config_from_args(a)
-    name = re.sub(r"[^A-Za-z0-9_.-]+", "_",
-                  Path(cfg.motion.file).stem if cfg.motion.file else "default")
-    out = a.out or Path("runs") / f"plan_{_dt.datetime.now():%Y%m%d-%H%M%S}_{name}"
+    name = Path(cfg.motion.file).stem if cfg.motion.file else "default"
+    out = run_folder.check_out(a.out or run_folder.stamped_out("plan", name), a.overwrite)
     say = None if a.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     plan = make_plan(cfg, margin=a.margin, progress=say, remedies=not a.no_remedies)
+    run_folder.claim(out, "sstt plan", a.overwrite)
     write_plan(plan, out)
     print(plan_text(plan))
     print(f"\n  written to {out} (plan.md, plan.json, plan.png)")

@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+import re
 import shutil
 import zipfile
 from pathlib import Path
@@ -83,6 +84,89 @@ def _write_incomplete(folder: Path, lines: list[str]) -> None:
     files.write_text(folder / files.INCOMPLETE, "\n".join(lines) + "\n")
 
 
+def stamped_out(what: str, name: str | None = None, base="runs") -> Path:
+    """The default output folder of a command: ``runs/<YYYYmmdd-HHMMSS>_<what>[_<name>]``
+    (``what`` the command, e.g. ``design``; ``name`` what it ran on, e.g. a record), with
+    ``-2``, ``-3``, ... appended when a folder of that name exists already (two commands in
+    the same second), so a default never lands on an earlier result."""
+    stem = f"{_dt.datetime.now():%Y%m%d-%H%M%S}_{what}"
+    if name:
+        stem += "_" + re.sub(r"[^A-Za-z0-9_.-]+", "_", str(name))
+    folder, k = Path(base) / stem, 1
+    while folder.exists():
+        k += 1
+        folder = Path(base) / f"{stem}-{k}"
+    return folder
+
+
+def check_out(folder, overwrite: bool = False, option: str = "--out") -> Path:
+    """``folder`` (absolute) if a command may write its outputs there, else
+    :class:`RunFolderError` naming the path; writes nothing.
+
+    A missing folder or an empty one is fine. A non-empty one needs ``overwrite`` and
+    must have been written by sstt (:func:`is_run_folder`: the marker, or nothing but a
+    run's files); a file, or a folder of the user's, is refused even with ``overwrite``.
+    """
+    folder = Path(folder).expanduser().absolute()
+    if folder.exists() and not folder.is_dir():
+        raise RunFolderError(f"{option} {folder}: is a file, not a folder; choose another "
+                             f"{option}")
+    if folder.is_dir() and any(folder.iterdir()):
+        if not is_run_folder(folder):
+            raise RunFolderError(
+                f"{option} {folder}: the folder exists, is not empty and is not a run "
+                f"folder (no {files.MARKER} marker); sstt never clears it, even with "
+                f"--overwrite: choose another {option}")
+        if not overwrite:
+            raise RunFolderError(f"{option} {folder}: a run folder is already there; "
+                                 f"--overwrite replaces it, or choose another {option}")
+    return folder
+
+
+def _clear(folder: Path, option: str = "--out") -> None:
+    """Remove everything in ``folder`` (checked by :func:`check_out` before)."""
+    if not folder.is_dir():
+        return
+    for entry in folder.iterdir():
+        try:
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry)
+            else:
+                entry.unlink()
+        except OSError as exc:
+            raise RunFolderError(f"{option} {folder}: cannot clear {entry}: "
+                                 f"{exc.strerror or exc}") from None
+
+
+def claim(folder, command: str, overwrite: bool = False, option: str = "--out") -> Path:
+    """Make ``folder`` the output folder of ``command`` (e.g. ``"sstt design"``): checked
+    as :func:`check_out` does, cleared with ``overwrite``, created, and marked (the marker
+    names the command), so a later ``--overwrite`` may replace it. Returns the folder."""
+    folder = check_out(folder, overwrite, option)
+    _clear(folder, option)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        files.write_text(folder / files.MARKER, json.dumps(
+            {"made_by": command, "created": _now()}) + "\n")
+    except OSError as exc:
+        raise RunFolderError(f"{option} {folder}: cannot write there: "
+                             f"{exc.strerror or exc}") from None
+    return folder
+
+
+def check_out_file(path, overwrite: bool = False, option: str = "--out") -> Path:
+    """``path`` (absolute) if a command may write its one output file there: a missing
+    file, or an existing one with ``overwrite``; a folder is refused. Writes nothing."""
+    path = Path(path).expanduser().absolute()
+    if path.is_dir():
+        raise RunFolderError(f"{option} {path}: is a folder, not a file; choose another "
+                             f"{option}")
+    if path.exists() and not overwrite:
+        raise RunFolderError(f"{option} {path}: the file exists; --overwrite replaces it, "
+                             f"or choose another {option}")
+    return path
+
+
 def prepare(folder, overwrite: bool = False, config=None) -> Path:
     """Make ``folder`` ready for a run, before anything is simulated.
 
@@ -93,28 +177,8 @@ def prepare(folder, overwrite: bool = False, config=None) -> Path:
     ``INCOMPLETE`` and, when ``config`` (a :class:`~sstt_mj.config.RunConfig`) is given,
     ``config.toml``. Returns the folder.
     """
-    folder = Path(folder).expanduser().absolute()
-    if folder.exists() and not folder.is_dir():
-        raise RunFolderError(f"--out {folder}: is a file, not a folder; choose another "
-                             "--out")
-    if folder.is_dir() and any(folder.iterdir()):
-        if not is_run_folder(folder):
-            raise RunFolderError(
-                f"--out {folder}: the folder exists, is not empty and is not a run folder "
-                f"(no {files.MARKER} marker); sstt never clears it, even with --overwrite: "
-                "choose another --out")
-        if not overwrite:
-            raise RunFolderError(f"--out {folder}: a run folder is already there; "
-                                 "--overwrite replaces it, or choose another --out")
-        for entry in folder.iterdir():
-            try:
-                if entry.is_dir() and not entry.is_symlink():
-                    shutil.rmtree(entry)
-                else:
-                    entry.unlink()
-            except OSError as exc:
-                raise RunFolderError(f"--out {folder}: cannot clear {entry}: "
-                                     f"{exc.strerror or exc}") from None
+    folder = check_out(folder, overwrite)
+    _clear(folder)
     try:
         folder.mkdir(parents=True, exist_ok=True)
         files.write_text(folder / files.MARKER, json.dumps(
