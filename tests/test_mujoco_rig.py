@@ -384,7 +384,7 @@ def test_sensor_noise_seeded_and_sized():
 
 # ---- rendering --------------------------------------------------------------------------------
 def test_render_run_writes_frames(tmp_path):
-    """A 1 s run folder renders offscreen (EGL) to an MP4, with the
+    """A 1 s run folder renders offscreen (EGL) to a WebM (VP9), with the
     magnification written beside it."""
     render = pytest.importorskip("sstt_mj.outputs.render")
     PAPER.save(tmp_path / "config.toml")
@@ -396,7 +396,7 @@ def test_render_run_writes_frames(tmp_path):
         out = render.render_run(tmp_path, fps=4, width=160, height=120, magnification=5.0)
     except Exception as exc:  # no EGL on this machine
         pytest.skip(f"offscreen rendering unavailable: {exc}")
-    assert out.exists() and out.suffix == ".mp4"
+    assert out.exists() and out.suffix == ".webm"
     import av   # 1 s at 4 fps is 5 frames of the requested size
     with av.open(str(out)) as video:
         frames = [f.to_ndarray(format="rgb24") for f in video.decode(video=0)]

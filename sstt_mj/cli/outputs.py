@@ -24,9 +24,24 @@ def register(subparsers) -> None:
                     "another one exposes the recording to that network)")
     rp.set_defaults(func=cmd_replay)
 
-    rd = subparsers.add_parser("render", help="offscreen video (MP4) of a run on the MuJoCo rig")
+    rd = subparsers.add_parser("render", help="offscreen video (WebM/MP4) of a run on the "
+                               "MuJoCo rig")
     rd.add_argument("folder", type=Path)
-    rd.add_argument("--out", type=Path, help="video file (default FOLDER/render.mp4)")
+    rd.add_argument("--out", type=Path, help="video file, .webm or .mp4 (default "
+                    "FOLDER/render.webm)")
+    rd.add_argument("--codec", choices=("vp9", "av1"), default="vp9",
+                    help="VP9 (default; every major browser) or AV1; both BSD-licensed "
+                    "encoders")
+    rd.add_argument("--start", type=float, default=0.0, help="first second to draw "
+                    "(default 0)")
+    rd.add_argument("--duration", type=float, default=None,
+                    help="seconds to draw from --start (default: to the run's end)")
+    rd.add_argument("--quality", choices=("fast", "high"), default="fast",
+                    help="fast: no shadows, reflection or multisampling (about real time "
+                    "in software); high: all three")
+    rd.add_argument("--no-overlay", dest="overlay", action="store_false",
+                    help="no time, stroke and status text in the frame")
+    rd.add_argument("--quiet", action="store_true", help="no progress bar")
     rd.add_argument("--fps", type=int, default=30)
     rd.add_argument("--magnification", type=float, default=20.0,
                     help="factor on the story drifts (stroke drawn to scale)")
@@ -75,6 +90,8 @@ def cmd_render(a) -> int:
         raise UsageError(f"{a.folder}: not a run folder (no histories.npz)")
     run_folder.check_complete(a.folder, need=(files.HISTORIES,))
     out = render_run(a.folder, a.out, fps=a.fps, magnification=a.magnification,
-                     width=width, height=height, table=a.table_view)
+                     width=width, height=height, table=a.table_view, start=a.start,
+                     duration=a.duration, codec=a.codec, quality=a.quality,
+                     overlay=a.overlay, progress=not a.quiet)
     print(f"sstt render: wrote {out}")
     return 0
