@@ -49,15 +49,17 @@ def test_the_pool_reruns_a_task_whose_worker_died_once_and_gives_up_the_second_t
             os.kill(pid, signal.SIGKILL)
 
     deaths = []
-    pool = WorkerPool("os:getpid", 2, retries=1, on_start=on_start,
+    # a task of 0.3 s: the kill lands while it runs (an instant task could finish first,
+    # and the death would then be charged to the worker's next task)
+    pool = WorkerPool("time:sleep", 2, retries=1, on_start=on_start,
                       on_death=lambda *a: deaths.append(a))
     out = {key: (ok, value) for key, ok, value in
-           pool.run([(k, ()) for k in ("once", "always", "a", "b", "c")])}
+           pool.run([(k, (0.3,)) for k in ("once", "always", "a", "b", "c")])}
     assert sorted(killed) == ["always", "always", "once"]
     assert sorted(deaths) == [("always", "killed by SIGKILL", False),
                               ("always", "killed by SIGKILL", True),
                               ("once", "killed by SIGKILL", True)]
-    assert all(out[k][0] and out[k][1] > 0 for k in ("once", "a", "b", "c"))
+    assert all(out[k] == (True, None) for k in ("once", "a", "b", "c"))
     assert not out["always"][0] and isinstance(out["always"][1], WorkerDied)
     assert "died 2 times" in str(out["always"][1])
 
