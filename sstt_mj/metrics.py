@@ -24,6 +24,14 @@
      at the same instant (this includes the one-step lag of the method).
 
 * Stroke demand: the controlled mass relative to floor i, against the actuator stroke.
+
+Units. Every number of a run's summary carries its unit in its key (``peak_mm``,
+``J1_ms``, ``base_shear_n``, ``command_v``: :data:`UNIT_SUFFIXES`) or in a parent's
+(``rms_error_percent.top.displacement``), or is named in :data:`UNITS_BY_KEY`;
+:func:`summary_units` lists the unit of each (the ``units`` table of ``summary.json``,
+written with the schema version :data:`SUMMARY_SCHEMA` by
+:func:`sstt_mj.outputs.files.write_summary`). The valve command is in the units Eqn 3.1
+was identified in: the paper names none, sstt_mj calls them V.
 """
 
 from __future__ import annotations
@@ -119,6 +127,61 @@ def summarize(entire, H, dt: float, stroke_limit_m: float) -> dict:
                    "time_beyond_limit_s": float(np.count_nonzero(beyond) * dt)},
         "peaks": {"base_shear_n": float(np.max(np.abs(H.base_shear))),
                   "achieved_force_n": float(np.max(np.abs(H.achieved_force))),
-                  "command": float(np.max(np.abs(H.command_fast))),
+                  "command_v": float(np.max(np.abs(H.command_fast))),
                   "top_displacement_mm": float(np.max(np.abs(entire.u[:, -1])) * 1e3)},
     }
+
+
+SUMMARY_SCHEMA = "sstt_mj.summary/2"
+"""Version of ``summary.json``'s layout. ``/2``: every number has a unit (the ``units``
+table), ``peaks.command`` became ``peaks.command_v``. A summary without it (``/1``, before
+this layout) is refused by :func:`sstt_mj.outputs.run_folder.check_complete`."""
+
+UNIT_SUFFIXES = (("_n_s_per_m", "N s/m"), ("_v_s_per_m", "V s/m"), ("_n_per_m", "N/m"),
+                 ("_m_s2", "m/s^2"), ("_m_s", "m/s"), ("_percent", "%"), ("_ms", "ms"),
+                 ("_mm", "mm"), ("_hz", "Hz"), ("_kg", "kg"), ("_pa", "Pa"), ("_j", "J"),
+                 ("_samples", "physics samples"), ("_m", "m"), ("_s", "s"), ("_n", "N"),
+                 ("_v", "V (valve command, the units of Eqn 3.1's input)"), ("_g", "g"))
+"""Key endings and the unit they say (longest first: ``_m_s2`` before ``_m_s``, ``_ms``
+before ``_s``)."""
+
+UNITS_BY_KEY = {"floor": "floor number (1 = bottom)", "scale_factor": "1 (ratio)",
+                "modal_damping_ratios": "1 (ratio of critical)", "peak_ductility": "1 (ratio)",
+                "entire_peak_ductility": "1 (ratio)", "stories": "story number (1 = bottom)",
+                "end_stop_hits": "count", "mujoco_warnings": "count",
+                "number": "the unit named beside it ('unit')"}
+"""Units of the summary's keys that carry none in their name (counts, ratios, labels)."""
+
+
+def unit_of_key(key: str) -> str | None:
+    """The unit a summary key says by its ending (:data:`UNIT_SUFFIXES`) or by
+    :data:`UNITS_BY_KEY`; None when it says none."""
+    if key in UNITS_BY_KEY:
+        return UNITS_BY_KEY[key]
+    for suffix, unit in UNIT_SUFFIXES:
+        if key.endswith(suffix):
+            return unit
+    return None
+
+
+def summary_units(summary: dict) -> dict[str, str | None]:
+    """``{path: unit}`` for every number of ``summary`` (paths dotted, ``[]`` for the
+    items of a list): the unit of the nearest key on the path that says one, None for a
+    number whose path says none (tests/test_units.py makes sure there is none)."""
+    out: dict[str, str | None] = {}
+
+    def walk(value, path: str, unit):
+        if isinstance(value, dict):
+            for k, v in value.items():
+                if k in ("units", "schema"):
+                    continue
+                walk(v, f"{path}.{k}" if path else k, unit_of_key(k) or unit)
+        elif isinstance(value, (list, tuple)):
+            for v in value:
+                walk(v, path + "[]", unit)
+        elif isinstance(value, (int, float, np.integer, np.floating)) \
+                and not isinstance(value, (bool, np.bool_)):
+            out.setdefault(path, unit)
+
+    walk(summary, "", None)
+    return out

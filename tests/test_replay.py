@@ -88,7 +88,8 @@ def test_the_folder_holds_no_temporary_file(run_folder):
     names = sorted(p.name for p in run_folder.iterdir())
     assert names == sorted(["config.toml", "histories.npz", "summary.json", "recording.rrd",
                             "report.md", "interface_force.png", "top_floor.png",
-                            "stroke.png", "ground_motion.png", "sstt-run.json"])
+                            "stroke.png", "ground_motion.png", "sstt-run.json",
+                            "table_drive.csv"])
 
 
 def test_the_table_moves_by_the_double_integral_of_its_acceleration(run_folder):

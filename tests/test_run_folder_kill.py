@@ -70,7 +70,8 @@ def test_a_killed_run_leaves_an_incomplete_folder_with_its_checkpoint(tmp_path, 
     assert main(short + ["--overwrite"]) == 0
     assert not (out / files.INCOMPLETE).exists() and (out / files.SUMMARY).is_file()
     assert sorted(p.name for p in out.iterdir() if p.suffix != ".png") == sorted(
-        [files.CONFIG, files.HISTORIES, files.SUMMARY, files.REPORT, files.MARKER])
+        [files.CONFIG, files.HISTORIES, files.SUMMARY, files.REPORT, files.MARKER,
+         "table_drive.csv"])
 
 
 def test_overwrite_never_clears_a_folder_that_is_not_a_run_folder(tmp_path, capsys):

@@ -48,6 +48,9 @@ def register(subparsers) -> None:
     r.add_argument("--checkpoint-every", type=float, default=10.0, metavar="SECONDS",
                    help="wall time between two checkpoints of the histories into the "
                         "folder, so a killed run loses at most this much (default 10)")
+    r.add_argument("--drive-rate", type=float, default=1000.0, metavar="HZ",
+                   help="rate of table_drive.csv, the table's displacement, velocity and "
+                        "acceleration commands (default 1000; at most the physics rate)")
     r.add_argument("--no-recording", action="store_true",
                    help="do not write the rerun recording (recording.rrd)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -101,6 +104,9 @@ def cmd_run(a) -> int:
     if not a.checkpoint_every > 0:
         raise UsageError(f"--checkpoint-every must be > 0 seconds, got {a.checkpoint_every}")
     cfg = config_from_args(a)
+    from sstt_mj.outputs.table_drive import check_rate
+
+    check_rate(a.drive_rate, cfg.integration.dt_s / cfg.integration.substeps)
     out = a.out or _default_out(cfg)
     motion, _ = assemble.prepare_motion(cfg)
     assemble.building_from(cfg)   # configuration errors before the folder is touched
@@ -149,7 +155,8 @@ def write_run_or_fail(result, out: Path, a) -> None:
     from sstt_mj.outputs import run_folder
 
     try:
-        run_folder.write_run(result, out, recording=not a.no_recording)
+        run_folder.write_run(result, out, recording=not a.no_recording,
+                             drive_rate_hz=getattr(a, "drive_rate", 1000.0))
     except BaseException as exc:
         run_folder.mark_failed(out, exc)
         raise

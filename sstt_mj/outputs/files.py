@@ -20,7 +20,14 @@ import numpy as np
 CONFIG = "config.toml"
 """The resolved configuration; ``sstt run --config config.toml`` repeats the run."""
 HISTORIES = "histories.npz"
-"""Every time history, compressed (``numpy.load``); entire-structure arrays carry ``entire_``."""
+"""Every time history, compressed (``numpy.load``); entire-structure arrays carry ``entire_``;
+``_meta`` labels them (:func:`history_meta`)."""
+HISTORIES_SCHEMA = "sstt_mj.histories/2"
+"""Version of ``histories.npz``'s layout: ``/2`` has the ``_meta`` table and the table's
+drive (``table_displacement``, ``table_velocity``)."""
+META = "_meta"
+"""The array of ``histories.npz`` that labels the others: a 0-d string array holding JSON
+(``json.loads(str(np.load(path)["_meta"]))``), no pickle needed."""
 SUMMARY = "summary.json"
 """The metrics of :mod:`sstt_mj.metrics` and what the motion demands of the table."""
 RECORDING = "recording.rrd"
@@ -77,25 +84,131 @@ def jsonable(obj):
 
 
 def write_summary(folder, summary: dict) -> Path:
-    """``summary.json`` of a run (strict JSON: NaN and infinities become ``null``)."""
-    return write_text(Path(folder) / SUMMARY, json.dumps(jsonable(summary), indent=2))
+    """``summary.json`` of a run (strict JSON: NaN and infinities become ``null``), with
+    ``"schema"`` (:data:`sstt_mj.metrics.SUMMARY_SCHEMA`) first and ``"units"`` (the unit of
+    every number, :func:`sstt_mj.metrics.summary_units`) last."""
+    from sstt_mj.metrics import SUMMARY_SCHEMA, summary_units
+
+    body = {k: v for k, v in summary.items() if k not in ("schema", "units")}
+    out = {"schema": SUMMARY_SCHEMA, **body, "units": summary_units(body)}
+    return write_text(Path(folder) / SUMMARY, json.dumps(jsonable(out), indent=2))
 
 
-def write_histories(folder, arrays: dict[str, np.ndarray], compressed: bool = True) -> Path:
+HISTORY_UNITS = {
+    "t": ("s", "structural", "time of the structural steps"),
+    "ground_accel": ("m/s^2", "structural", "ground (record) acceleration"),
+    "table_accel": ("m/s^2", "structural", "table acceleration as measured"),
+    "table_displacement": ("m", "structural", "table displacement commanded (the drive, "
+                           "table_drive.csv)"),
+    "table_velocity": ("m/s", "structural", "table velocity commanded (the drive)"),
+    "u": ("m", "structural", "floor displacement relative to the table, substructured"),
+    "v": ("m/s", "structural", "floor velocity relative to the table, substructured"),
+    "a_abs": ("m/s^2", "structural", "floor absolute acceleration, substructured"),
+    "computational_base_accel": ("m/s^2", "structural", "acceleration that drove the "
+                                 "computational floors (floor i's accelerometer)"),
+    "separation_accel": ("m/s^2", "structural", "floor i's true absolute acceleration"),
+    "base_shear": ("N", "structural", "computational base shear R_i+1 (desired force)"),
+    "reference_force": ("N", "structural", "force reference sent to the force loop"),
+    "achieved_force": ("N", "structural", "interface force achieved (load cell)"),
+    "stroke": ("m", "structural", "controlled mass relative to floor i"),
+    "command": ("V", "structural", "valve command (the units of Eqn 3.1's input)"),
+    "t_fast": ("s", "physics", "time of the physics samples"),
+    "reference_fast": ("N", "physics", "force reference at the physics rate"),
+    "force_fast": ("N", "physics", "load cell at the physics rate"),
+    "command_fast": ("V", "physics", "valve command at the physics rate"),
+    "entire_u": ("m", "structural", "floor displacement relative to the base, entire "
+                 "structure (reference)"),
+    "entire_v": ("m/s", "structural", "floor velocity relative to the base, entire structure"),
+    "entire_a_abs": ("m/s^2", "structural", "floor absolute acceleration, entire structure"),
+    "entire_story_shear": ("N", "structural", "story shear, entire structure"),
+}
+"""``name: (unit, rate, what)`` of every array a run writes; ``rate`` says which time it
+goes with: ``structural`` -> ``t``, ``physics`` -> ``t_fast``."""
+
+
+def history_meta(arrays: dict[str, np.ndarray], split_floor: int | None = None) -> dict:
+    """The ``_meta`` table of ``arrays``: the schema and, per array, its unit, its time
+    array, what it is, and for a 2-D array the label of each column (floors, or stories,
+    bottom first; ``split_floor`` marks floors ``1..i`` experimental)."""
+    out = {}
+    for name, arr in arrays.items():
+        if name == META:
+            continue
+        unit, rate, what = HISTORY_UNITS.get(name, (None, None, None))
+        row = {"unit": unit, "time": {"structural": "t", "physics": "t_fast"}.get(rate),
+               "what": what, "shape": list(np.shape(arr))}
+        if np.ndim(arr) == 2:
+            word = "story" if name.endswith("story_shear") else "floor"
+            row["columns"] = [
+                f"{word} {j + 1}" + ("" if split_floor is None or word == "story" else
+                                     " (experimental)" if j + 1 <= split_floor
+                                     else " (computational)")
+                for j in range(np.shape(arr)[1])]
+        out[name] = row
+    return {"schema": HISTORIES_SCHEMA, "floors": "bottom first", "arrays": out}
+
+def write_histories(folder, arrays: dict[str, np.ndarray], compressed: bool = True,
+                    split_floor: int | None = None) -> Path:
     """``histories.npz`` of a run, compressed unless ``compressed=False`` (the cheap
-    checkpoints of a running run)."""
+    checkpoints of a running run), with its ``_meta`` table (:func:`history_meta`)."""
     path = Path(folder) / HISTORIES
+    arrays = {k: v for k, v in arrays.items() if k != META}
+    arrays[META] = np.array(json.dumps(history_meta(arrays, split_floor)))
     with atomic_path(path) as tmp:
         (np.savez_compressed if compressed else np.savez)(tmp, **arrays)
     return path
 
 
 def load_histories(folder) -> dict[str, np.ndarray]:
-    """Every array of a run folder's ``histories.npz``."""
+    """Every array of a run folder's ``histories.npz`` (without the ``_meta`` table: see
+    :func:`load_history_meta`)."""
     with np.load(Path(folder) / HISTORIES) as data:
-        return {k: data[k] for k in data.files}
+        return {k: data[k] for k in data.files if k != META}
+
+
+def load_history_meta(folder) -> dict | None:
+    """The ``_meta`` table of a run folder's ``histories.npz`` (:func:`history_meta`);
+    None for a file written before it existed."""
+    with np.load(Path(folder) / HISTORIES) as data:
+        return json.loads(str(data[META])) if META in data.files else None
+
+
+class SchemaError(ValueError):
+    """A ``summary.json`` of a layout this version cannot read (a later or a foreign one)."""
+
+
+def migrate_summary(summary: dict, path="summary.json") -> dict:
+    """``summary`` in the current layout (:data:`sstt_mj.metrics.SUMMARY_SCHEMA`).
+
+    A summary without ``"schema"`` (written before it, ``sstt_mj.summary/1``) is migrated
+    in memory, its numbers unchanged: ``peaks.command`` is ``peaks.command_v`` (the same
+    valve command [V]), the ``units`` table is added, and ``"migrated_from"`` says so. The
+    file is left as it is. Any other schema raises :class:`SchemaError` naming ``path``.
+    """
+    from sstt_mj.metrics import SUMMARY_SCHEMA, summary_units
+
+    schema = summary.get("schema")
+    if schema == SUMMARY_SCHEMA:
+        return summary
+    if schema is not None:
+        raise SchemaError(f"{path}: schema {schema!r}, which this sstt_mj (reads "
+                          f"{SUMMARY_SCHEMA!r}) cannot read; open it with the sstt_mj that "
+                          "wrote it, or re-run its config.toml into a new folder")
+    out = {"schema": SUMMARY_SCHEMA, "migrated_from": "sstt_mj.summary/1", **summary}
+    peaks = out.get("peaks")
+    if isinstance(peaks, dict) and "command" in peaks:
+        out["peaks"] = {("command_v" if k == "command" else k): v for k, v in peaks.items()}
+    out["units"] = summary_units({k: v for k, v in out.items()
+                                  if k not in ("schema", "migrated_from")})
+    return out
 
 
 def load_summary(folder) -> dict:
-    """A run folder's ``summary.json``."""
-    return json.loads((Path(folder) / SUMMARY).read_text())
+    """A run folder's ``summary.json`` in the current layout (:func:`migrate_summary`:
+    a summary of before the schema is migrated in memory; a later one is a
+    :class:`SchemaError`)."""
+    path = Path(folder) / SUMMARY
+    data = json.loads(path.read_text())
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: not a JSON object")
+    return migrate_summary(data, path)

@@ -7,10 +7,17 @@ A run folder holds (file names in :mod:`sstt_mj.outputs.files`)
     The resolved configuration; ``sstt run --config config.toml`` repeats the run.
 ``histories.npz``
     Compressed NumPy archive of every time history (``np.load``); entire-structure arrays
-    carry the prefix ``entire_``. Units SI; floors bottom first.
+    carry the prefix ``entire_``. Units SI; floors bottom first; ``_meta`` (JSON in a
+    string array) names each array's unit, time and columns
+    (:func:`sstt_mj.outputs.files.history_meta`). ``table_displacement`` and
+    ``table_velocity`` are the table's drive at the structural steps.
+``table_drive.csv``
+    The table's drive (displacement, velocity, acceleration commanded) at ``drive_rate_hz``
+    (default 1 kHz) for a table controller to import (:mod:`sstt_mj.outputs.table_drive`).
 ``summary.json``
     The metrics (see :mod:`sstt_mj.metrics`), what the motion demands of the table, the
-    run's ``status`` (:mod:`sstt_mj.outputs.status`) and ``limits_exceeded``.
+    run's ``status`` (:mod:`sstt_mj.outputs.status`) and ``limits_exceeded``; its
+    ``schema`` and the ``units`` of every number.
 ``*.png``
     Interface force, top-floor responses (like the paper's Fig. 6), stroke, ground motion;
     ``hysteresis.png`` (force-drift loop per yielding story) when a story yields.
@@ -19,7 +26,9 @@ A run folder holds (file names in :mod:`sstt_mj.outputs.files`)
 ``report.md``
     The configuration in words, warnings, the summary and the figures.
 ``sstt-run.json``
-    The run-folder marker: ``--overwrite`` clears a folder only when it carries it.
+    The run-folder marker: ``--overwrite`` clears a folder only when it carries it. The
+    other commands' output folders (``sstt design``, ``identify``, ``plan``, ...; default
+    ``runs/<time>_<command>``: :func:`stamped_out`, :func:`claim`) carry it too.
 ``INCOMPLETE``
     Present from the start of a run until its folder is complete (the last step of
     :func:`write_run` removes it). A run that is killed or fails leaves it, saying how far
@@ -47,7 +56,7 @@ import zipfile
 from pathlib import Path
 
 from sstt_mj.config import ConfigError
-from sstt_mj.outputs import files
+from sstt_mj.outputs import files, table_drive
 
 FIGURE_FILES = ("interface_force.png", "top_floor.png", "stroke.png", "ground_motion.png",
                 "hysteresis.png")
@@ -55,7 +64,8 @@ FIGURE_FILES = ("interface_force.png", "top_floor.png", "stroke.png", "ground_mo
 
 
 RUN_FILES = frozenset((files.CONFIG, files.HISTORIES, files.SUMMARY, files.RECORDING,
-                       files.REPORT, files.MARKER, files.INCOMPLETE, "render.mp4")
+                       files.REPORT, files.MARKER, files.INCOMPLETE, "render.mp4",
+                       "render.webm", table_drive.FILE)
                       + FIGURE_FILES)
 """Every name a run folder's files may have (besides temporary ``.name.*`` files)."""
 
@@ -227,10 +237,12 @@ def mark_failed(folder, error: BaseException) -> None:
         pass
 
 
-def write_run(result, folder, recording: bool = True) -> Path:
+def write_run(result, folder, recording: bool = True,
+              drive_rate_hz: float = table_drive.DEFAULT_RATE_HZ) -> Path:
     """Write everything of a run (a :class:`sstt_mj.assemble.RunResult`) into ``folder``.
 
-    ``recording=False`` skips ``recording.rrd``. A folder :func:`prepare` did not make
+    ``recording=False`` skips ``recording.rrd``; ``drive_rate_hz`` is the rate of
+    ``table_drive.csv`` (ConfigError when it is not in (0, physics rate]). A folder :func:`prepare` did not make
     gets ``INCOMPLETE`` here, and the run-folder marker when it was empty (files of an
     earlier run under the same names are replaced or removed). ``summary.json`` is the last file written and ``INCOMPLETE`` is removed
     after it, so a folder with a summary and no ``INCOMPLETE`` is complete. Returns the
@@ -244,18 +256,30 @@ def write_run(result, folder, recording: bool = True) -> Path:
     if not (folder / files.INCOMPLETE).exists():
         _write_incomplete(folder, ["This run folder is incomplete: its files are being "
                                    "written (or the writing was killed)."])
-    for name in (files.SUMMARY, files.RECORDING, files.REPORT) + FIGURE_FILES:
+    for name in (files.SUMMARY, files.RECORDING, files.REPORT, table_drive.FILE) + FIGURE_FILES:
         (folder / name).unlink(missing_ok=True)
     from sstt_mj.outputs import plots
     from sstt_mj.outputs.replay import write_recording
     from sstt_mj.outputs.report import write_report
 
-    files.write_text(folder / files.CONFIG, result.config.to_toml())
+    from sstt_mj.assemble import physics_samples
+
+    cfg = result.config
+    it = cfg.integration
+    h = it.dt_s / it.substeps
+    drive = table_drive.physics_rate_drive(
+        physics_samples(result.motion, it.dt_s, it.substeps), h)
+    rows = table_drive.resample(drive, h, drive_rate_hz)   # a bad rate before any file
+    files.write_text(folder / files.CONFIG, cfg.to_toml())
     arrays = result.histories.as_arrays()
     E = result.entire
-    arrays.update(entire_u=E.u, entire_v=E.v, entire_a_abs=E.a_abs,
+    n = len(arrays["t"])
+    arrays.update(table_displacement=drive[0][::it.substeps][:n],
+                  table_velocity=drive[1][::it.substeps][:n],
+                  entire_u=E.u, entire_v=E.v, entire_a_abs=E.a_abs,
                   entire_story_shear=E.story_shear)
-    files.write_histories(folder, arrays)
+    files.write_histories(folder, arrays, split_floor=cfg.structure.split_floor)
+    table_drive.write_csv(folder / table_drive.FILE, rows)
     plots.all_figures(result, folder)
     if recording:
         write_recording(result.config, arrays, result.summary, folder / files.RECORDING)
@@ -287,6 +311,8 @@ def check_complete(folder, need: tuple[str, ...] = ()) -> Path:
     except FileNotFoundError:
         raise RunFolderError(f"{folder}: not a complete run folder (no "
                              f"{files.SUMMARY})") from None
+    except files.SchemaError as exc:
+        raise RunFolderError(str(exc)) from None
     except (OSError, ValueError) as exc:
         raise RunFolderError(f"{folder / files.SUMMARY}: damaged ({exc})") from None
     for name in need:

@@ -35,6 +35,8 @@ def summary_table(summary: dict) -> str:
         ("compatibility: interface force", f"{c['interface_force']:.3g} %"),
         ("stroke demand (peak)", f"{st['peak_mm']:.1f} mm of +-{st['limit_mm']:.0f} mm"
                                  + ("" if st["within_limit"] else "  << EXCEEDS STROKE")),
+        ("valve command (peak)", (f"{summary['peaks']['command_v']:.1f} V"
+                                  if "command_v" in summary.get("peaks", {}) else "-")),
         ("table demand (peak displacement)",
          f"{m['table_demand']['peak_displacement_m'] * 1e3:.1f} mm"),
     ]
