@@ -353,19 +353,25 @@ def load_spec(path, max_points: int | None = None, announce=None) -> Spec:
     if max_points is not None and spec.size > max_points:
         raise SweepError(f"{path}: {spec.size} points ({spec.size_text()}), more than "
                          f"{max_points}: pass --yes to run them all")
-    grid_combos = ([dict(zip(grid, vals)) for vals in itertools.product(*grid.values())]
-                   if grid else [])
-    combos = []  # (where, overrides, draw)
-    if sample:
-        for d, drawn in enumerate(sample.values()):
-            for i, g in enumerate(grid_combos or [{}]):
-                where = f"[sample] draw {d + 1}" + (f", [grid] point {i + 1}" if g else "")
-                combos.append((where, {**drawn, **g}, d))
-    else:
-        combos += [(f"[grid] point {i + 1}", g, None) for i, g in enumerate(grid_combos)]
-    combos += [(f"[[points]] #{i + 1}", p, None) for i, p in enumerate(points_table)]
+    def grid_combos():
+        if grid:
+            for vals in itertools.product(*grid.values()):
+                yield dict(zip(grid, vals))
+
+    def combos():  # (where, overrides, draw), lazily: a huge grid is never held whole
+        if sample:
+            for d, drawn in enumerate(sample.values()):
+                for i, g in enumerate(grid_combos() if grid else [{}]):
+                    where = f"[sample] draw {d + 1}" + (f", [grid] point {i + 1}" if g else "")
+                    yield where, {**drawn, **g}, d
+        else:
+            for i, g in enumerate(grid_combos()):
+                yield f"[grid] point {i + 1}", g, None
+        for i, p in enumerate(points_table):
+            yield f"[[points]] #{i + 1}", p, None
+
     seen = set()
-    for where, over, draw in combos:
+    for where, over, draw in combos():
         desc = ", ".join(f"{k} = {v!r}" for k, v in over.items())
         cfg = RunConfig.from_dict(_apply(base, over, here), where=f"{path}: {where} ({desc})")
         cfg_dict = cfg.to_dict()
