@@ -38,7 +38,10 @@ def main() -> None:
             rep = run_sweep(spec, Path(tmp) / f"{backend}{workers}", workers=workers,
                             backend=backend, progress=False, log=lambda *_: None)
             wall = time.perf_counter() - t0
-            assert rep.ran == a.points and rep.counts["ok"] == a.points, rep.counts
+            # every point completed (some honestly beyond the stroke: "limits exceeded")
+            assert rep.ran == a.points, rep.counts
+            assert rep.counts.get("error", 0) == 0 and rep.counts.get("unstable", 0) == 0, \
+                rep.counts
             rate[backend, workers] = 60.0 * a.points / wall
             busy = pd.read_parquet(rep.results)["wall_time_s"].sum()
             print(f"{backend:5s} {workers} worker(s): {a.points} runs of {a.duration:g} s in "

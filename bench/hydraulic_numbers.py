@@ -20,6 +20,9 @@ Blocks:
 ``identify_bases``
     ``sstt identify --virtual --plant mujoco`` on the hydraulic rig, locked and free floor:
     the white-noise FRF against Eqn 3.1.
+``hydraulic_bench``
+    ``bench/bench_hydraulic.py``: cost per physics sample of each part with each actuator,
+    and the coupling loop's wall time with each (measure on a quiet machine).
 """
 
 from __future__ import annotations
@@ -31,11 +34,19 @@ from sstt_mj import assemble
 from sstt_mj.config import RunConfig
 
 ROOT = Path(__file__).resolve().parents[1]
-ACTUATORS = (("transfer function (Eqn 3.1)", "transfer-function", "none", 1.0),
-             ("hydraulic", "hydraulic", "none", 1.0),
-             ("hydraulic + floor-velocity comp.", "hydraulic", "floor-velocity", 1.0),
-             ("hydraulic + 0.6 x floor-velocity comp.", "hydraulic", "floor-velocity", 0.6))
-"""(label, ``actuator.model``, ``compensator.interaction``, ``interaction_fraction``)."""
+B_GUIDES = 531.7359189263747
+"""The fitted set's guide friction [N s/m] (``FITTED.viscous_friction_n_s_m``)."""
+ACTUATORS = (
+    ("transfer function (Eqn 3.1)", "transfer-function", {}),
+    ("hydraulic", "hydraulic", {}),
+    ("hydraulic + floor-velocity comp.", "hydraulic", {"interaction": "floor-velocity"}),
+    ("hydraulic + 0.6 x floor-velocity comp.", "hydraulic",
+     {"interaction": "floor-velocity", "interaction_fraction": 0.6}),
+    ("hydraulic + 0.6 x floor-velocity + guide friction fed forward, compensators "
+     "designed in situ", "hydraulic",
+     {"interaction": "floor-velocity", "interaction_fraction": 0.6,
+      "guide_friction_n_s_m": B_GUIDES, "design_loop": "in-situ"}))
+"""(label, ``actuator.model``, ``[compensator]`` settings)."""
 IN_STROKE = {"highpass_hz": 0.5}
 IN_STROKE_MASS_KG = 140.0
 
@@ -49,12 +60,10 @@ def interaction_block() -> str:
 
     lines = ["| actuator | controlled mass [kg] | force loop on the free floor: least-damped "
              "pole | substructured test: least-damped pole |", "|---|---|---|---|"]
-    for label, model, inter, frac in ACTUATORS:
+    for label, model, comp in ACTUATORS:
         for mass in (52.7, 140.0):
             cfg = RunConfig().replace(rig={"kind": "mujoco"}, cms={"mass_kg": mass},
-                                      actuator={"model": model},
-                                      compensator={"interaction": inter,
-                                                   "interaction_fraction": frac})
+                                      actuator={"model": model}, compensator=comp)
             a = analyse(cfg)
             cells = []
             for key in ("force_loop_on_free_floor", "substructured_test"):
@@ -72,13 +81,12 @@ def in_stroke_block(chichi) -> str:
     lines = ["| actuator | compensator | status | top RMS err. disp / vel / acc [%] | J1 [ms] | "
              "J2 [%] | J3 [%] | peak stroke [mm] (limit +-78) | chamber pressures [MPa] "
              "(0 to 20.7) | spool saturated [samples] |", "|" + "---|" * 10]
-    for label, model, inter, frac in ACTUATORS:
+    for label, model, comp in ACTUATORS:
         for kind in ("none", "polynomial", "feedforward", "adaptive"):
             cfg = RunConfig().replace(rig={"kind": "mujoco"}, cms={"mass_kg": IN_STROKE_MASS_KG},
                                       motion={"file": str(chichi), **IN_STROKE},
                                       actuator={"model": model},
-                                      compensator={"kind": kind, "interaction": inter,
-                                                   "interaction_fraction": frac})
+                                      compensator={**comp, "kind": kind})
             s = assemble.run(cfg, keep_unstable=True).summary
             top, j, st, act = (s["rms_error_percent"]["top"], s["interface_force"],
                                s["stroke"], s["actuator"])
@@ -151,10 +159,21 @@ def identify_bases_block(duration_s: float = 20.0) -> str:
             f"free --duration {duration_s:g}` with `[actuator] model = \"hydraulic\"`)")
 
 
+def hydraulic_bench_block() -> str:
+    """``bench/bench_hydraulic.py``: the hydraulic actuator's cost beside Eqn 3.1's."""
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, str(ROOT / "bench" / "bench_hydraulic.py")]
+    text = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+    return "```\n$ python bench/bench_hydraulic.py\n" + text.rstrip() + "\n```"
+
+
 def blocks(chichi) -> dict:
     """The blocks' makers, by README block name."""
     return {"interaction": interaction_block, "in_stroke": lambda: in_stroke_block(chichi),
-            "force_bases": force_bases_block, "identify_bases": identify_bases_block}
+            "force_bases": force_bases_block, "identify_bases": identify_bases_block,
+            "hydraulic_bench": hydraulic_bench_block}
 
 
 def main():

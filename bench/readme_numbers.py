@@ -240,7 +240,7 @@ def sweep_block():
     lines.append("| peak stroke, no added delay [mm] | " + " | ".join(
         f"**{d0.loc[m, 'stroke_peak_mm']:.0f}**" if d0.loc[m, "within_limit"]
         else f"{d0.loc[m, 'stroke_peak_mm']:.0f}" for m in masses) + " |")
-    bad = df[(df["status"] != "ok") | (df["force_clamped_samples"] > 0)]
+    bad = df[df["status"].isin(["unstable", "error"]) | (df["force_clamped_samples"] > 0)]
     lines.append("| smallest added delay that fails (unstable or force-saturated) [ms] | "
                  + " | ".join(
                      f"{bad[bad['cms.mass_kg'] == m]['actuator.added_delay_s'].min() * 1e3:g}"
@@ -277,7 +277,7 @@ def main():
     ap.add_argument("--write", type=Path)
     ap.add_argument("--shared", type=Path, default=ROOT.parent / "shared")
     ap.add_argument("--only", help="comma-separated blocks to re-measure "
-                                   "(results, loop, bench, sweep, compensators, bridge, replay, force, sweep_bench, plan, interaction, in_stroke, force_bases, identify_bases); default all")
+                                   "(results, loop, bench, sweep, compensators, bridge, replay, force, sweep_bench, plan, interaction, in_stroke, force_bases, identify_bases, hydraulic_bench); default all")
     a = ap.parse_args()
     chichi = a.shared / "ground_motions" / "RSN1505_CHICHI_TCU068-E.AT2"
     chichi = chichi if chichi.exists() else None

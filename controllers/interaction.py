@@ -29,7 +29,14 @@ import math
 
 
 class FloorVelocityCompensation:
-    """A force controller plus the floor-velocity term ``gain * floor_velocity()``.
+    """A force controller plus the floor-velocity term ``gain * floor_velocity()``, and
+    optionally the guides' friction fed forward into its reference.
+
+    The guides' friction (``friction_n_s_m``, ``b``): a mass on guides fixed to floor i
+    loses ``b v_rel`` to them, outside the rod's load cell, so floor i takes the rod force
+    plus ``b v_rel`` while the controller sees only the rod. Tracking ``reference - b
+    v_rel`` (``v_rel`` the measured stroke rate, ``f_m`` sense) puts the reference itself
+    on the floor.
 
     Parameters
     ----------
@@ -44,17 +51,30 @@ class FloorVelocityCompensation:
     command_limit : float or None
         Symmetric clamp on the summed command [command unit]; None for none. Samples
         clamped here add to ``saturated_samples``.
+    friction_n_s_m : float
+        ``b`` of the guides [N s/m]; 0 for none.
+    stroke_rate : callable() -> float or None
+        The measured piston velocity relative to the cylinder [m/s] (needed when
+        ``friction_n_s_m`` is not 0).
     """
 
-    def __init__(self, controller, gain: float, floor_velocity, command_limit=None):
+    def __init__(self, controller, gain: float, floor_velocity, command_limit=None,
+                 friction_n_s_m: float = 0.0, stroke_rate=None):
         if not math.isfinite(gain):
             raise ValueError(f"gain must be finite, got {gain!r}")
+        if not (math.isfinite(friction_n_s_m) and friction_n_s_m >= 0):
+            raise ValueError(f"friction_n_s_m must be finite and >= 0, got {friction_n_s_m!r}")
+        if friction_n_s_m and stroke_rate is None:
+            raise ValueError("friction_n_s_m needs stroke_rate")
+        self.friction, self.stroke_rate = float(friction_n_s_m), stroke_rate
         if command_limit is not None and not command_limit > 0:
             raise ValueError(f"command_limit must be > 0 or None, got {command_limit!r}")
         self.controller, self.gain = controller, float(gain)
         self.floor_velocity, self.command_limit = floor_velocity, command_limit
         self.name = f"{getattr(controller, 'name', 'controller')} + floor-velocity " \
                     f"compensation ({self.gain:.4g} per m/s)"
+        if self.friction:
+            self.name += f" + guide friction fed forward ({self.friction:.4g} N s/m)"
         self._clamped = 0
 
     @property
@@ -70,6 +90,8 @@ class FloorVelocityCompensation:
         self._clamped = 0
 
     def step(self, reference: float, measurement: float) -> float:
+        if self.friction:
+            reference -= self.friction * self.stroke_rate()
         u = self.controller.step(reference, measurement) + self.gain * self.floor_velocity()
         lim = self.command_limit
         if lim is not None and (u > lim or u < -lim):

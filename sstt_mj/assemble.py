@@ -227,6 +227,21 @@ def hydraulic_parameters(cfg: RunConfig):
     return params
 
 
+def design_hydraulic_parameters(cfg: RunConfig):
+    """The hydraulic parameters a designer knows: ``actuator.parameters_file`` or the set
+    fitted to Eqn 3.1, without the per-parameter overrides of ``[actuator.hydraulic]``,
+    the seal friction or the added delay, which describe the plant as it is (a perturbed
+    plant of a sweep), not as it was identified. The floor-velocity gain and the in-situ
+    design of the compensators use these."""
+    from sstt_mj.experimental.hydraulic import FITTED, HydraulicParameters
+
+    path = cfg.actuator.parameters_file
+    try:
+        return HydraulicParameters.load(Path(path).expanduser()) if path else FITTED
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"actuator.parameters_file: {path}: {exc}") from None
+
+
 def build_actuator(cfg: RunConfig):
     """The actuator part: a perfect force source for the ideal interface; else, by
     ``actuator.model``, the identified plant at the physics rate, clamped at the force
@@ -269,6 +284,22 @@ def build_controller(cfg: RunConfig):
                            name=f"paper Eqn 3.2 ({itf.controller_reading})")
 
 
+def in_situ_loop(cfg: RunConfig):
+    """The force loop as it sits on floor i (reference to the load cell, what the paper's
+    compensators compensate the lag of), from the linear analysis of :mod:`sstt_mj.lab.interaction`: the hydraulic actuator with the
+    floor's motion and the configured interaction compensation in it; a python-control
+    transfer function. The transfer-function actuator's is its closed loop itself."""
+    import control as ct
+
+    if cfg.actuator.model != "hydraulic":
+        return closed_loop_tf(plant_model(cfg), controller_model(cfg))
+    from sstt_mj.lab.interaction import coupled_system
+
+    T = ct.ss2tf(coupled_system(cfg, computational=False, output="cell",
+                                design=True)).minreal(1e-6)
+    return ct.tf(T.num[0][0], T.den[0][0])
+
+
 def build_compensator_of(cfg: RunConfig, building: ShearBuilding | None = None):
     """The configured delay/lag compensator of the interface force, or None.
 
@@ -282,7 +313,12 @@ def build_compensator_of(cfg: RunConfig, building: ShearBuilding | None = None):
     if itf.delay_steps == 0:
         raise ConfigError("compensator: there is no lag to compensate with "
                           "interface.delay_steps = 0")
-    T = 1.0 if itf.model == "ideal" else closed_loop_tf(plant_model(cfg), controller_model(cfg))
+    if itf.model == "ideal":
+        T = 1.0
+    elif c.design_loop == "in-situ":
+        T = in_situ_loop(cfg)
+    else:
+        T = closed_loop_tf(plant_model(cfg), controller_model(cfg))
     s = cfg.structure
     f1 = s.first_frequency_hz
     if s.floor_masses_kg or s.story_stiffness_n_per_m:
@@ -305,8 +341,9 @@ def build_loop(cfg: RunConfig, building: ShearBuilding) -> CouplingLoop:
 
 def interaction_gain(cfg: RunConfig) -> float:
     """``g`` of the floor-velocity compensation [V per m/s]: the configured
-    ``compensator.interaction_gain_v_s_per_m``, or ``-1 / v_nl`` of the hydraulic model
-    (:func:`controllers.interaction.no_load_velocity_gain`), times
+    ``compensator.interaction_gain_v_s_per_m``, or ``-1 / v_nl`` of the hydraulic model as
+    the designer knows it (:func:`design_hydraulic_parameters`;
+    :func:`controllers.interaction.no_load_velocity_gain`), times
     ``compensator.interaction_fraction``."""
     from controllers.interaction import no_load_velocity_gain
 
@@ -317,7 +354,7 @@ def interaction_gain(cfg: RunConfig) -> float:
         raise ConfigError("compensator.interaction_gain_v_s_per_m: must be given (nonzero) "
                           "with the transfer-function actuator: its valve has no flow to "
                           "derive it from (the hydraulic model's is -A / (K_q k_v))")
-    p = hydraulic_parameters(cfg)
+    p = design_hydraulic_parameters(cfg)
     return -c.interaction_fraction / no_load_velocity_gain(
         p.no_load_flow_m3_s, p.valve_gain_per_command, p.piston_area_m2)
 
@@ -325,19 +362,22 @@ def interaction_gain(cfg: RunConfig) -> float:
 def build_interaction_compensation(cfg: RunConfig, rig, controller):
     """``controller`` with the configured compensation of the actuator-structure
     interaction around it (``compensator.interaction``), or ``controller`` itself."""
-    if cfg.compensator.interaction == "none":
+    c = cfg.compensator
+    if c.interaction == "none" and not c.guide_friction_n_s_m:
         return controller
     from controllers.interaction import FloorVelocityCompensation
 
+    key = "compensator.interaction" if c.interaction != "none" \
+        else "compensator.guide_friction_n_s_m"
     if cfg.interface.model == "ideal":
-        raise ConfigError("compensator.interaction: the ideal interface has no actuator "
-                          "to compensate")
+        raise ConfigError(f"{key}: the ideal interface has no actuator to compensate")
     if not hasattr(rig, "separation_velocity"):
-        raise ConfigError(f"compensator.interaction: {cfg.compensator.interaction!r} needs "
-                          f"rig.kind = 'mujoco' (it feeds back floor i's measured velocity; "
-                          f"rig.kind is {cfg.rig.kind!r})")
-    return FloorVelocityCompensation(controller, interaction_gain(cfg), rig.separation_velocity,
-                                     cfg.interface.command_limit_v or None)
+        raise ConfigError(f"{key}: needs rig.kind = 'mujoco' (it feeds back floor i's and the "
+                          f"piston's measured velocities; rig.kind is {cfg.rig.kind!r})")
+    gain = interaction_gain(cfg) if c.interaction != "none" else 0.0
+    return FloorVelocityCompensation(controller, gain, rig.separation_velocity,
+                                     cfg.interface.command_limit_v or None,
+                                     c.guide_friction_n_s_m, rig.stroke_rate)
 
 
 FORCE_CAPACITY_SHARE = 0.01

@@ -295,9 +295,12 @@ class InterfaceConfig:
     controller_den: tuple[float, ...] = ()
     """Controller denominator to use instead of the paper's (highest power first)."""
     discretization: str = "tustin"
-    command_limit_v: float = 0.0
-    """Valve command clamp [V]; 0 for none. (The command delay is
-    ``actuator.added_delay_s``; ``interface.added_delay_s`` is read as its alias.)"""
+    command_limit_v: float = 500.0
+    """Valve command clamp [V, the units of Eqn 3.1's input, which the paper does not name];
+    0 for none. The default is 2.5 times the paper case's peak command (200.6 V on TCU068-E
+    at 0.5 g, twin and MuJoCo rig alike), so the paper case never reaches it. (The command
+    delay is ``actuator.added_delay_s``; ``interface.added_delay_s`` is read as its
+    alias.)"""
 
     def validate(self) -> None:
         w = "interface"
@@ -343,6 +346,12 @@ class CompensatorConfig:
     the roll-off's own lag destabilises the paper case; docs/controllers.md)."""
     forgetting: float = 0.999
     """Forgetting factor of the adaptive compensator's recursive least squares."""
+    design_loop: str = "plant"
+    """The closed force loop the compensator is designed on: "plant", the configured plant
+    (Eqn 3.1 or ``actuator.plant_file``) under the controller, as identified on a fixed
+    base; "in-situ", the loop as it sits on floor i (with the hydraulic actuator: its
+    linearisation with the floor's motion and the interaction compensation in it,
+    :func:`sstt_mj.assemble.in_situ_loop`)."""
     interaction: str = "none"
     """Compensation of the hydraulic actuator's natural velocity feedback, beside ``kind``:
     "none" or "floor-velocity" (the valve command plus ``interaction_gain`` times floor
@@ -352,6 +361,12 @@ class CompensatorConfig:
     """``g`` of the floor-velocity compensation [V per m/s]; 0 takes ``-1 / v_nl`` of the
     hydraulic model's parameters (``v_nl = K_q k_v / A``, the free piston's velocity per
     volt). Required (nonzero) with the transfer-function actuator, which has no flow."""
+    guide_friction_n_s_m: float = 0.0
+    """The controlled mass's guide friction fed forward into the reference [N s/m]: the
+    controller tracks ``reference - b v_rel`` (``v_rel`` the measured stroke rate), so that
+    floor i, which takes the rod force plus the guides' friction, gets the reference; 0
+    for none. The hydraulic model's fitted ``b`` is its ``viscous_friction_n_s_m``
+    (docs/hydraulics.md). Needs the MuJoCo rig."""
     interaction_fraction: float = 1.0
     """The share of that gain fed back [-]: 1 compensates the natural velocity feedback
     exactly; less leaves part of it (with a 140 kg mass and Eqn 3.2 the full gain
@@ -361,6 +376,10 @@ class CompensatorConfig:
         w = "compensator"
         _check(self.interaction in INTERACTIONS, f"{w}.interaction",
                f"must be one of {INTERACTIONS}")
+        _check(self.design_loop in ("plant", "in-situ"), f"{w}.design_loop",
+               "must be 'plant' or 'in-situ'")
+        _check(math.isfinite(self.guide_friction_n_s_m) and self.guide_friction_n_s_m >= 0,
+               f"{w}.guide_friction_n_s_m", "must be a finite number >= 0")
         _check(math.isfinite(self.interaction_gain_v_s_per_m),
                f"{w}.interaction_gain_v_s_per_m", "must be a finite number")
         _check(math.isfinite(self.interaction_fraction)

@@ -47,17 +47,22 @@ def test_the_transfer_function_hides_the_interaction():
     assert a == b and a["substructured_test"]["stable"]
 
 
-@pytest.mark.parametrize("interaction, mass, frequency", [
-    ("none", 140.0, True), ("none", 52.7, True),
+GUIDES = {"interaction_fraction": 0.6, "guide_friction_n_s_m": 531.7}
+
+
+@pytest.mark.parametrize("interaction, mass, frequency, extra", [
+    ("none", 140.0, True, {}), ("none", 52.7, True, {}),
     # compensated, the least-damped pair (19 % damped) shares the decay with a real pole at
     # -9.1 /s: peak spacing does not give its frequency, the envelope does give the decay
-    ("floor-velocity", 52.7, False)])
+    ("floor-velocity", 52.7, False, {}),
+    # 0.6 of the gain and the guides' friction fed forward from the stroke rate: grows
+    pytest.param("floor-velocity", 140.0, True, GUIDES, id="guides")])
 def test_the_force_loop_on_the_free_floor_grows_or_decays_as_linearised(interaction, mass,
-                                                                        frequency):
+                                                                        frequency, extra):
     """The MuJoCo rig with the hydraulic actuator, table at rest, reference 0, the piston
     nudged: the load cell's oscillation against the linear analysis' least-damped pole."""
     cfg = RunConfig().replace(**HYDRAULIC, cms={"mass_kg": mass},
-                              compensator={"interaction": interaction})
+                              compensator={"interaction": interaction, **extra})
     pole = analyse(cfg)["force_loop_on_free_floor"]
     loop = assemble.build_loop(cfg, assemble.building_from(cfg))
     rig = loop.rig
@@ -78,7 +83,11 @@ def test_the_force_loop_on_the_free_floor_grows_or_decays_as_linearised(interact
     # in which the next-slowest pole has not fully died out: 0.1 /s and 1 % in frequency
     # (measured: 1.515 against 1.486 /s, -0.030 against -0.050 /s, -8.85 against -8.77 /s;
     # frequencies to 0.05 %)
-    assert growth == pytest.approx(pole["growth_per_s"], abs=0.1)
+    # with the guides' friction fed forward, b v_rel (531 N s/m) enters through the
+    # reference held over each sample, a half-sample lag the continuous model leaves out:
+    # 0.2 /s there (measured 0.99 against 0.89 /s)
+    tol = 0.2 if extra.get("guide_friction_n_s_m") else 0.1
+    assert growth == pytest.approx(pole["growth_per_s"], abs=tol)
     if frequency:
         assert freq == pytest.approx(pole["frequency_hz"], rel=0.01)
 
@@ -155,3 +164,61 @@ def test_least_damped_ignores_the_integrator():
     p = least_damped(np.array([0.0 + 0j, -1 + 2j * np.pi * 5, -1 - 2j * np.pi * 5]))
     assert p["frequency_hz"] == pytest.approx(5.0) and p["growth_per_s"] == -1.0
     assert p["stable"]
+
+
+def test_the_guide_friction_is_fed_forward_into_the_reference():
+    cfg = RunConfig().replace(**HYDRAULIC, compensator={"guide_friction_n_s_m": 500.0})
+    loop = assemble.build_loop(cfg, assemble.building_from(cfg))
+    plain = assemble.build_controller(cfg)
+    ctrl = loop.controller
+    ctrl.reset()
+    plain.reset()
+    loop.rig.reset(0.0)
+    loop.rig.set_piston_velocity(0.03)
+    for ref, meas in ((10.0, 0.0), (5.0, 2.0)):
+        assert ctrl.step(ref, meas) == plain.step(ref - 500.0 * 0.03, meas)
+    assert "guide friction" in ctrl.name
+
+
+def test_the_in_situ_loop_is_the_measured_closed_loop_of_the_rig():
+    """design_loop = "in-situ": the compensators' closed loop from the linear analysis
+    against the rig's own reference-to-load-cell response at 2.5 Hz (a sine, steady)."""
+    cfg = RunConfig().replace(**HYDRAULIC, cms={"mass_kg": 140.0},
+                              compensator={"interaction": "floor-velocity",
+                                           "interaction_fraction": 0.6})
+    T = assemble.in_situ_loop(cfg)
+    loop = assemble.build_loop(cfg, assemble.building_from(cfg))
+    fl = ForceLoop(loop.rig, loop.controller)
+    fl.reset(0.0)
+    rate, f0 = loop.rig.physics_rate_hz, 2.5
+    n = int(6.0 * rate)
+    t = np.arange(n + 1) / rate
+    r = 20.0 * np.sin(2 * np.pi * f0 * t)
+    y = np.zeros(n + 1)
+    for k in range(n):
+        fl.step(r[k], (0.0,))
+        y[k + 1] = loop.rig.load_cell()
+    keep = t >= 3.0
+    X = np.column_stack([np.sin(2 * np.pi * f0 * t[keep]), np.cos(2 * np.pi * f0 * t[keep]),
+                         np.ones(keep.sum()), t[keep]])
+    a, b, _, _ = np.linalg.lstsq(X, y[keep], rcond=None)[0]
+    measured = complex(a, b) / 20.0
+    # the held reference lags the continuous one by half a sample (0.11 deg at 2.5 Hz)
+    want = complex(T(2j * np.pi * f0)) * np.exp(-1j * np.pi * f0 / rate)
+    # tolerances: the start transient has died out by 3 s (slowest pole -0.9 /s: 7 %
+    # left... taken out by the fit's trend term); 1 % in gain, 1 deg in phase
+    assert abs(measured) == pytest.approx(abs(want), rel=0.01)
+    assert np.degrees(np.angle(measured / want)) == pytest.approx(0.0, abs=1.0)
+
+
+def test_the_design_knows_the_identified_plant_not_the_perturbed_one():
+    """A sweep's perturbed plant ([actuator.hydraulic] overrides) does not leak into the
+    compensation's gain or the in-situ design: the designer knows the fitted set."""
+    base = RunConfig().replace(**HYDRAULIC, compensator={"interaction": "floor-velocity"})
+    perturbed = base.replace(actuator={"hydraulic": {"rated_flow_m3_s": 1.0e-3,
+                                                     "bulk_modulus_pa": 0.4e9}})
+    assert assemble.interaction_gain(perturbed) == assemble.interaction_gain(base)
+    a, b = (assemble.in_situ_loop(c) for c in (base, perturbed))
+    assert np.array_equal(a.num[0][0], b.num[0][0]) and np.array_equal(a.den[0][0], b.den[0][0])
+    # ... while the plant itself is the perturbed one
+    assert assemble.hydraulic_parameters(perturbed).bulk_modulus_pa == 0.4e9

@@ -443,6 +443,10 @@ class MuJoCoRig:
         q = self.data.qpos
         return float(q.sum() - q[self._qt])
 
+    def stroke_rate(self) -> float:
+        """The piston's velocity relative to the cylinder [m/s] now (exact)."""
+        return float(self._qvel[self._vp])
+
     def separation_velocity(self) -> float:
         """Floor i's absolute velocity [m/s] now: the table's plus the story drifts' rates
         (exact: a velocity transducer without noise or lag)."""

@@ -73,15 +73,23 @@ def effective_lag_s(cfg: RunConfig) -> float:
     return (d - 0.5) * cfg.integration.dt_s if d else 0.0
 
 
-def coupled_system(cfg: RunConfig, computational: bool = True, lag_s: float | None = None):
+def coupled_system(cfg: RunConfig, computational: bool = True, lag_s: float | None = None,
+                   output: str = "floor", design: bool = False):
     """The linearised test of ``cfg`` as one python-control system (input: an extra
     reference force ``r_ext`` [N]; output: ``f_m`` [N]).
 
     ``computational=False`` cuts the computational floors out (the force loop on the free
     floor alone, the reference only ``r_ext``); ``lag_s`` replaces the structural step's lag
-    (default: :func:`effective_lag_s`; 0 for none).
+    (default: :func:`effective_lag_s`; 0 for none). ``output``: "floor", the force on floor
+    i, or "cell", the load cell the controller reads (the same for the transfer function).
+    ``design``: the hydraulic actuator as the designer knows it
+    (:func:`sstt_mj.assemble.design_hydraulic_parameters`, without the configured
+    perturbations) instead of the plant as configured.
     """
-    from sstt_mj.assemble import (building_from, controller_model, hydraulic_parameters,
+    if output not in ("floor", "cell"):
+        raise ValueError(f"output must be 'floor' or 'cell', got {output!r}")
+    from sstt_mj.assemble import (building_from, controller_model,
+                                  design_hydraulic_parameters, hydraulic_parameters,
                                   interaction_gain, plant_model)
     from sstt_mj.experimental.hydraulic import linearized
 
@@ -92,23 +100,30 @@ def coupled_system(cfg: RunConfig, computational: bool = True, lag_s: float | No
     blocks = [_floors(exp)]
     if cfg.interface.model == "ideal":
         blocks.append(ct.ss([], [], [], [[1.0]], inputs=["r"], outputs=["f"], name="act"))
+        output = "floor"
     elif cfg.actuator.model == "hydraulic":
         # the floor takes f_m (guides' friction included), the load cell in the rod reads
         # the rod force: the controller's measurement y
-        p = hydraulic_parameters(cfg)
+        p = design_hydraulic_parameters(cfg) if design else hydraulic_parameters(cfg)
         floor, cell = (linearized(p, cfg.cms.mass_kg, output=o, floor_input=True)
                        for o in ("floor", "cell"))
-        lin = ct.ss(floor.A, floor.B, np.vstack([floor.C, cell.C]),
-                    np.vstack([floor.D, cell.D]))
-        blocks.append(_named(lin, ["u", "vi"], ["f", "y"], "act"))
+        # third output: the stroke rate v_rel = v_mass - v_i (the fifth state less v_i)
+        vrel_c, vrel_d = np.zeros((1, floor.nstates)), np.array([[0.0, -1.0]])
+        vrel_c[0, 4] = 1.0
+        lin = ct.ss(floor.A, floor.B, np.vstack([floor.C, cell.C, vrel_c]),
+                    np.vstack([floor.D, cell.D, vrel_d]))
+        blocks.append(_named(lin, ["u", "vi"], ["f", "y", "vrel"], "act"))
         blocks.append(_named(ct.tf2ss(controller_model(cfg)), ["e"], ["uc"], "controller"))
         g = interaction_gain(cfg) if cfg.compensator.interaction != "none" else 0.0
+        b = cfg.compensator.guide_friction_n_s_m   # fed forward: tracks r - b v_rel
         blocks += [ct.summing_junction(inputs=["uc", "gv"], output="u", name="valve"),
                    ct.ss([], [], [], [[g]], inputs=["vi"], outputs=["gv"], name="g"),
-                   ct.summing_junction(inputs=["r", "-y"], output="e", name="error")]
+                   ct.ss([], [], [], [[b]], inputs=["vrel"], outputs=["bv"], name="b"),
+                   ct.summing_junction(inputs=["r", "-y", "-bv"], output="e", name="error")]
     else:   # the transfer function: the closed force loop, deaf to the floor's motion
         T = ct.feedback(plant_model(cfg) * controller_model(cfg), 1)
         blocks.append(_named(ct.tf2ss(T), ["r"], ["f"], "act"))
+        output = "floor"
     blocks.append(ct.summing_junction(inputs=["r_ext", "rd"], output="r", name="reference"))
     if lag_s is None:
         lag_s = effective_lag_s(cfg)
@@ -123,7 +138,8 @@ def coupled_system(cfg: RunConfig, computational: bool = True, lag_s: float | No
         blocks.append(ct.ss([], [], [], [[0.0]], inputs=["ai"], outputs=["rd"], name="lag"))
     with warnings.catch_warnings():   # v_i or a_i unused in some variants: intended
         warnings.simplefilter("ignore", UserWarning)
-        return ct.interconnect(blocks, inplist=["r_ext"], outlist=["f"])
+        return ct.interconnect(blocks, inplist=["r_ext"],
+                               outlist=["f" if output == "floor" else "y"])
 
 
 def least_damped(poles, min_hz: float = 0.05) -> dict:
