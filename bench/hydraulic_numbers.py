@@ -20,6 +20,8 @@ Blocks:
 ``identify_bases``
     ``sstt identify --virtual --plant mujoco`` on the hydraulic rig, locked and free floor:
     the white-noise FRF against Eqn 3.1.
+``perturbed``
+    The perturbed-plant study: ``examples/sweep_perturbed_hydraulic.toml``.
 ``hydraulic_bench``
     ``bench/bench_hydraulic.py``: cost per physics sample of each part with each actuator,
     and the coupling loop's wall time with each (measure on a quiet machine).
@@ -169,11 +171,58 @@ def hydraulic_bench_block() -> str:
     return "```\n$ python bench/bench_hydraulic.py\n" + text.rstrip() + "\n```"
 
 
+def perturbed_block(chichi) -> str:
+    """``sstt sweep examples/sweep_perturbed_hydraulic.toml`` (20 perturbed hydraulic
+    plants x 4 compensators, the in-stroke case; resumes ``runs/readme_perturbed``): the
+    distribution of the top-floor error and J1-J3 per compensator, the driver of the
+    worst outcomes, the box plot."""
+    import json
+    import shutil
+
+    from sstt_mj.sweep.runner import run_sweep
+
+    if chichi is None:
+        return "(needs ../shared/ground_motions/RSN1505_CHICHI_TCU068-E.AT2)"
+    out = ROOT / "runs" / "readme_perturbed"
+    run_sweep(ROOT / "examples" / "sweep_perturbed_hydraulic.toml", out, progress=False,
+              log=lambda *a, **k: None)
+    data = json.loads((out / "distribution.json").read_text())
+    images = ROOT / "docs" / "images"
+    images.mkdir(parents=True, exist_ok=True)
+    shutil.copy(out / "box_metrics.png", images / "perturbed_box_metrics.png")
+    names = {"top_rms_disp_pct": "top-floor disp. RMS err. [%]", "J1_ms": "J1 [ms]",
+             "J2_pct": "J2 [%]", "J3_pct": "J3 [%]"}
+    lines = ["| compensator | completed / unstable / error | "
+             + " | ".join(f"{v}: median (5-95 %) worst" for v in names.values())
+             + " | driver of the worst top-floor errors (Spearman rho) |",
+             "|---|---|" + "---|" * len(names) + "---|"]
+    drivers = {d["label"]: d for d in data["drivers"]["top_rms_disp_pct"]}
+    for g in data["summary"]:
+        c = g["counts"]
+        cells = []
+        for m in names:
+            x = g["metrics"][m]
+            cells.append("-" if not x["n"] else
+                         f"{x['median']:.2f} ({x['p5']:.2f}-{x['p95']:.2f}) {x['worst']:.2f}")
+        d = drivers.get(g["label"], {"ranking": []})
+        top = next((r for r in d["ranking"] if r["rho"] is not None), None)
+        drive = "-" if top is None else f"{top['parameter']} ({top['rho']:+.2f})"
+        kind = g["label"].split("=")[-1].strip()
+        lines.append(f"| {kind} | {c['ok'] + c['limits exceeded']} / {c['unstable']} / "
+                     f"{c['error']} | " + " | ".join(cells) + f" | {drive} |")
+    return ("\n".join(lines) + "\n\n(`sstt sweep examples/sweep_perturbed_hydraulic.toml`: "
+            "20 draws of the hydraulic plant around the fitted set, each with each "
+            "compensator; TCU068-E at 0.5 g high-passed at 0.5 Hz, 140 kg on average, the "
+            "MuJoCo rig with its end stops; completed = ok or limits exceeded)\n\n"
+            "![perturbed plants](docs/images/perturbed_box_metrics.png)")
+
+
 def blocks(chichi) -> dict:
     """The blocks' makers, by README block name."""
     return {"interaction": interaction_block, "in_stroke": lambda: in_stroke_block(chichi),
             "force_bases": force_bases_block, "identify_bases": identify_bases_block,
-            "hydraulic_bench": hydraulic_bench_block}
+            "hydraulic_bench": hydraulic_bench_block,
+            "perturbed": lambda: perturbed_block(chichi)}
 
 
 def main():

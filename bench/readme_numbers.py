@@ -277,7 +277,7 @@ def main():
     ap.add_argument("--write", type=Path)
     ap.add_argument("--shared", type=Path, default=ROOT.parent / "shared")
     ap.add_argument("--only", help="comma-separated blocks to re-measure "
-                                   "(results, loop, bench, sweep, compensators, bridge, replay, force, sweep_bench, plan, interaction, in_stroke, force_bases, identify_bases, hydraulic_bench); default all")
+                                   "(results, loop, bench, sweep, compensators, bridge, replay, force, sweep_bench, plan, interaction, in_stroke, force_bases, identify_bases, hydraulic_bench, perturbed); default all")
     a = ap.parse_args()
     chichi = a.shared / "ground_motions" / "RSN1505_CHICHI_TCU068-E.AT2"
     chichi = chichi if chichi.exists() else None
