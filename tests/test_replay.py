@@ -113,3 +113,78 @@ def test_report_is_readable_without_the_program(run_folder):
     for png in ("top_floor.png", "interface_force.png", "stroke.png"):
         assert f"]({png})" in text
     assert "split at floor 2" in text
+
+
+def test_print_is_a_table_of_the_recording(run_folder):
+    """``sstt replay --print``: every series of the recording with its unit, its rows (the
+    structural samples), its time range (the run's) and its value range (the histories'
+    own extremes); the moving bodies; the blueprint's views."""
+    from sstt_mj.outputs.replay import contents, describe, unit_of
+
+    h = load_histories(run_folder)
+    path = run_folder / "recording.rrd"
+    c = contents(path)
+    rows = {r["entity"]: r for r in c["series"]}
+    assert set(rows) == SERIES
+    for ent, r in rows.items():
+        assert r["unit"] and r["rows"] == len(h["t"]), ent
+        assert r["t0"] == 0.0 and abs(r["t1"] - h["t"][-1]) < 1e-9
+    assert rows["/stroke/stroke_mm"]["max"] == pytest.approx(1e3 * h["stroke"].max(), rel=1e-12)
+    assert rows["/force/achieved"]["min"] == pytest.approx(h["achieved_force"].min(), rel=1e-12)
+    assert {unit_of(e) for e in ("/top_floor/velocity/entire", "/stroke/stroke_mm",
+                                 "/hysteresis/story1/force_kn/entire")} == {"m/s", "mm", "kN"}
+    assert {r["entity"] for r in c["poses"]} >= {"/scene/table", "/scene/cms_mass"}
+    assert "stroke [mm]" in c["views"] and any(v.startswith("rig") for v in c["views"])
+    text = describe(path)
+    assert len(text.splitlines()) < 50
+    line = next(ln for ln in text.splitlines() if ln.startswith("/top_floor/velocity/entire"))
+    assert line.split()[1:3] == ["m/s", str(len(h["t"]))]
+
+
+def test_the_printed_address_opens_the_recording():
+    """The address names the viewer's gRPC server as the data source (``?url=``), the form
+    rerun's own web viewer loads (a bare address shows rerun's empty welcome page)."""
+    from urllib.parse import parse_qs, urlparse
+
+    from sstt_mj.outputs.replay import ssh_forward, viewer_url
+
+    url = urlparse(viewer_url("127.0.0.1", 9090, 9876))
+    assert (url.scheme, url.netloc) == ("http", "127.0.0.1:9090")
+    assert parse_qs(url.query)["url"] == ["rerun+http://127.0.0.1:9876/proxy"]
+    assert urlparse(viewer_url("0.0.0.0", 1, 2)).netloc == "127.0.0.1:1"
+    assert ssh_forward(9090, 9876) == ("ssh -L 9090:127.0.0.1:9090 -L 9876:127.0.0.1:9876 "
+                                       "LAB-SERVER")
+
+
+def test_the_viewer_serves_both_ports_on_loopback(run_folder):
+    """Start-probe-stop: ``sstt replay``'s viewer command (headless) answers HTTP on the
+    web port and accepts gRPC connections on the other, both on 127.0.0.1."""
+    import socket
+    import subprocess
+    import time
+    import urllib.request
+
+    from sstt_mj.outputs.replay import viewer_command
+
+    ports = []
+    for _ in range(2):   # two free ports, released just before rerun takes them
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            ports.append(s.getsockname()[1])
+    web, grpc = ports
+    proc = subprocess.Popen(viewer_command(run_folder / "recording.rrd", display=False,
+                                           web_port=web, grpc_port=grpc),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline, page = time.monotonic() + 30.0, None
+        while time.monotonic() < deadline and page is None:
+            try:
+                page = urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=2).read()
+            except OSError:
+                time.sleep(0.3)
+        assert page is not None and b"rerun" in page.lower()
+        with socket.create_connection(("127.0.0.1", grpc), timeout=5):
+            pass
+    finally:
+        proc.terminate()
+        proc.wait(10)

@@ -41,6 +41,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import urllib.parse
 from pathlib import Path
 
 import numpy as np
@@ -313,6 +314,27 @@ def write_run_recording(folder, magnification: float = DEFAULT_MAGNIFICATION) ->
                            folder / files.RECORDING, magnification)
 
 
+def viewer_url(bind: str = LOOPBACK, web_port: int = WEB_PORT,
+               grpc_port: int | None = None) -> str:
+    """The address that opens the web viewer on the recording (and its blueprint).
+
+    rerun's web viewer shows its empty welcome page unless ``?url=`` names where the data
+    is: the viewer's own gRPC server, ``rerun+http://HOST:GRPC_PORT/proxy``. A wildcard
+    ``bind`` (``0.0.0.0``, ``::``) is reached locally at 127.0.0.1."""
+    host = LOOPBACK if bind in ("0.0.0.0", "::", "") else bind
+    host = f"[{host}]" if ":" in host else host
+    grpc = GRPC_PORT if grpc_port is None else int(grpc_port)
+    data = urllib.parse.quote(f"rerun+http://{host}:{grpc}/proxy", safe="")
+    return f"http://{host}:{int(web_port)}/?url={data}"
+
+
+def ssh_forward(web_port: int = WEB_PORT, grpc_port: int | None = None) -> str:
+    """The ``ssh`` command that brings both ports of a lab server's viewer to this machine."""
+    grpc = GRPC_PORT if grpc_port is None else int(grpc_port)
+    return (f"ssh -L {web_port}:127.0.0.1:{web_port} -L {grpc}:127.0.0.1:{grpc} "
+            "LAB-SERVER")
+
+
 def viewer_command(path, display: bool, bind: str = LOOPBACK, web_port: int = WEB_PORT,
                    grpc_port: int | None = None) -> list[str]:
     """The command line of rerun's viewer for the recording ``path``.
@@ -337,8 +359,15 @@ def open_viewer(path, display: bool, bind: str = LOOPBACK, web_port: int = WEB_P
     cmd = viewer_command(path, display, bind, web_port, grpc_port)
     if not display:
         grpc = GRPC_PORT if grpc_port is None else grpc_port
-        log(f"sstt replay: no display; web viewer on http://{bind}:{web_port} (gRPC on "
-            f"{bind}:{grpc}; port 0: see rerun's lines below); Ctrl-C to stop")
+        if 0 in (web_port, grpc):
+            log(f"sstt replay: no display; web viewer and its gRPC server on {bind}, "
+                "free ports picked by rerun: open the 'connect at' address of its lines "
+                "below; Ctrl-C to stop")
+        else:
+            log(f"sstt replay: no display; open {viewer_url(bind, web_port, grpc)}\n"
+                f"  (web viewer on {bind}:{web_port}, the recording over gRPC on "
+                f"{bind}:{grpc}; from another machine forward both ports first: "
+                f"{ssh_forward(web_port, grpc)}); Ctrl-C to stop")
     proc = subprocess.Popen(cmd)
     try:
         return proc.wait()
@@ -352,9 +381,110 @@ def open_viewer(path, display: bool, bind: str = LOOPBACK, web_port: int = WEB_P
         return 0
 
 
-def describe(path) -> str:
-    """What a recording holds: one line per entity with its rows and columns."""
+UNITS = (  # entity path prefix -> unit of its values (the first match wins)
+    ("/force/", "N"),
+    ("/top_floor/displacement/", "mm"),
+    ("/top_floor/velocity/", "m/s"),
+    ("/top_floor/acceleration/", "m/s2"),
+    ("/stroke/", "mm"),
+    ("/table/", "m/s2"),
+    ("/compatibility/interface_force_error", "N"),
+    ("/compatibility/", "m/s2"),
+    ("/hysteresis/", None),      # drift_mm / force_kn: the unit is in the name
+    ("/scene/", "m"),
+    ("/hysteresis_loop/", "1"),  # ductility and force over yield force
+)
+"""The unit of every logged quantity: :func:`describe` prints it, ``tests/test_replay``
+checks that every entity has one."""
+
+
+def unit_of(entity: str) -> str | None:
+    """The unit of an entity's values (None for an entity that holds none: text, meta)."""
+    for prefix, unit in UNITS:
+        if entity.startswith(prefix):
+            if unit is None:
+                return {"drift_mm": "mm", "force_kn": "kN"}.get(entity.split("/")[3])
+            return unit
+    return None
+
+
+def contents(path) -> dict:
+    """What a recording holds, read back with ``rerun.chunk.RrdReader``.
+
+    Returns ``{"series": [...], "poses": [...], "static": {...}, "views": [...],
+    "time_range_s": (t0, t1)}``: one row per time-varying entity (``entity``, ``unit``,
+    ``rows``, ``t0``/``t1`` [s], ``min``/``max`` of its values; for poses, of the x
+    translation), the number of static entities per archetype, and the display names of
+    the blueprint's views."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
     import rerun.chunk as rc
 
-    store = rc.RrdReader(str(path)).store()
-    return str(store.summary())
+    reader = rc.RrdReader(str(path))
+    rows: dict = {}
+    static: dict = {}
+    for chunk in reader.store().stream():
+        if chunk.entity_path.startswith("/__"):
+            continue
+        rb = chunk.to_record_batch()
+        names = rb.schema.names
+        if chunk.is_static:
+            for name in names:
+                if ":" in name and not name.startswith("rerun."):
+                    static.setdefault(name.split(":")[0], set()).add(chunk.entity_path)
+            continue
+        kind = "series" if "Scalars:scalars" in names else "poses"
+        col = "Scalars:scalars" if kind == "series" else "Transform3D:translation"
+        if col not in names or TIMELINE not in names:
+            continue
+        values = rb.column(col).flatten()
+        if kind == "poses":   # the x translation: every third of the flattened xyz
+            values = pc.list_element(rb.column(col), 0).flatten()[0::3]
+        ns = rb.column(TIMELINE).cast(pa.int64())
+        entry = rows.setdefault(chunk.entity_path, {
+            "entity": chunk.entity_path, "kind": kind, "unit": unit_of(chunk.entity_path),
+            "rows": 0, "t0": np.inf, "t1": -np.inf, "min": np.inf, "max": -np.inf})
+        entry["rows"] += rb.num_rows
+        entry["t0"] = min(entry["t0"], pc.min(ns).as_py() / 1e9)
+        entry["t1"] = max(entry["t1"], pc.max(ns).as_py() / 1e9)
+        entry["min"] = min(entry["min"], pc.min(values).as_py())
+        entry["max"] = max(entry["max"], pc.max(values).as_py())
+    views = []
+    for entry in reader.blueprints():
+        for chunk in reader.store(store=entry).stream():
+            rb = chunk.to_record_batch()
+            if "ViewBlueprint:display_name" in rb.schema.names:
+                views += [v[0] if isinstance(v, list) else v
+                          for v in rb.column("ViewBlueprint:display_name").to_pylist() if v]
+    series = [r for r in rows.values() if r["kind"] == "series"]
+    poses = [r for r in rows.values() if r["kind"] == "poses"]
+    t = [r["t0"] for r in rows.values()] + [r["t1"] for r in rows.values()]
+    return {"series": series, "poses": poses, "views": views,
+            "static": {k: len(v) for k, v in sorted(static.items())},
+            "time_range_s": (min(t), max(t)) if t else (0.0, 0.0)}
+
+
+def describe(path) -> str:
+    """What a recording holds, as a table: every time series and every moving body with its
+    unit, rows, time range and value range; the static parts; the blueprint's views."""
+    c = contents(path)
+    t0, t1 = c["time_range_s"]
+    width = max([len(r["entity"]) for r in c["series"] + c["poses"]] + [20])
+    head = (f"{'entity':<{width}}  {'unit':<5} {'rows':>7}  {'time [s]':>15}  "
+            f"{'min':>10} {'max':>10}")
+
+    def table(rows):
+        out = [head, "-" * len(head)]
+        for r in rows:
+            out.append(f"{r['entity']:<{width}}  {r['unit'] or '-':<5} {r['rows']:>7}  "
+                       f"{r['t0']:>7.3f}-{r['t1']:<7.3f}  {r['min']:>10.4g} {r['max']:>10.4g}")
+        return out
+
+    lines = [f"{Path(path)}: timeline {TIMELINE} from {t0:g} to {t1:g} s",
+             "", f"time series ({len(c['series'])}, at the structural rate):",
+             *table(c["series"]),
+             "", f"3D scene: moving bodies ({len(c['poses'])}, x translation, drifts "
+             "magnified as /info states):", *table(c["poses"]),
+             "", "static: " + ", ".join(f"{n} {k}" for k, n in c["static"].items()),
+             "", f"blueprint: {len(c['views'])} views: " + "; ".join(c["views"])]
+    return "\n".join(lines)
