@@ -284,6 +284,41 @@ def build_controller(cfg: RunConfig):
                            name=f"paper Eqn 3.2 ({itf.controller_reading})")
 
 
+def linear_test(cfg: RunConfig, computational: bool = True, lag_s: float | None = None,
+                output: str = "floor", design: bool = False):
+    """The linearised test of ``cfg`` (:func:`sstt_mj.coupling.linear.coupled_system`): a
+    python-control system from an extra reference force [N] to the force on floor i (or,
+    ``output = "cell"``, the load cell).
+
+    ``computational=False`` cuts the computational floors out (the force loop on the free
+    floor alone); ``lag_s`` replaces the coupling's lag (default: ``effective_lag_s`` of
+    ``interface.delay_steps``); ``design``: the hydraulic actuator as the designer knows it
+    (:func:`design_hydraulic_parameters`) instead of the plant as configured.
+    """
+    from sstt_mj.coupling import linear
+
+    building = building_from(cfg)
+    if any(y is not None for y in building.yielding):
+        raise ValueError("the linear analysis needs elastic stories (a Bouc-Wen story yields)")
+    exp, comp = building.split(cfg.structure.split_floor)
+    if cfg.interface.model == "ideal":
+        actuator = linear.IdealInterface()
+    elif cfg.actuator.model == "hydraulic":
+        c = cfg.compensator
+        actuator = linear.HydraulicForceLoop(
+            design_hydraulic_parameters(cfg) if design else hydraulic_parameters(cfg),
+            cfg.cms.mass_kg, controller_model(cfg),
+            interaction_gain(cfg) if c.interaction != "none" else 0.0,
+            c.guide_friction_n_s_m)
+    else:
+        actuator = linear.ClosedForceLoop(closed_loop_tf(plant_model(cfg),
+                                                         controller_model(cfg)))
+    if lag_s is None:
+        lag_s = linear.effective_lag_s(cfg.interface.delay_steps, cfg.integration.dt_s)
+    return linear.coupled_system(exp, comp if computational else None, actuator, lag_s,
+                                 output)
+
+
 def in_situ_loop(cfg: RunConfig):
     """The force loop as it sits on floor i (reference to the load cell, what the paper's
     compensators compensate the lag of), from the linear analysis of :mod:`sstt_mj.lab.interaction`: the hydraulic actuator with the
@@ -293,10 +328,8 @@ def in_situ_loop(cfg: RunConfig):
 
     if cfg.actuator.model != "hydraulic":
         return closed_loop_tf(plant_model(cfg), controller_model(cfg))
-    from sstt_mj.lab.interaction import coupled_system
-
-    T = ct.ss2tf(coupled_system(cfg, computational=False, output="cell",
-                                design=True)).minreal(1e-6)
+    T = ct.ss2tf(linear_test(cfg, computational=False, output="cell",
+                             design=True)).minreal(1e-6)
     return ct.tf(T.num[0][0], T.den[0][0])
 
 
