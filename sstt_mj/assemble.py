@@ -77,6 +77,29 @@ def yielding_summary(building: ShearBuilding, u_test, u_entire) -> dict:
     return out
 
 
+def computational_summary(cfg: RunConfig, building: ShearBuilding) -> dict:
+    """Which engine ran the computational substructure (summary.json's ``computational``):
+    ``engine`` "newmark" (the built-in Newmark on the building's upper floors, with Newton
+    iterations when one of them yields), "matrices" (the built-in Newmark on
+    ``computational.matrices_file``) or "opensees" (OpenSeesPy, the building's upper floors
+    or the user's ``opensees_model``); ``model`` says what it integrated."""
+    c, i, n = cfg.computational, cfg.structure.split_floor, building.floors
+    floors = f"floors {i + 1}-{n} of [structure]" if n > i + 1 else f"floor {n} of [structure]"
+    it = cfg.integration
+    newmark = f"Newmark gamma {it.gamma:g}, beta {it.beta:.6g}"
+    if c.engine == "opensees":
+        model = (f"opensees_model {c.opensees_model}" if c.opensees_model else floors)
+        return {"engine": "opensees", "model": model,
+                "integrator": f"OpenSeesPy {newmark}"}
+    if c.matrices_file:
+        return {"engine": "matrices", "model": f"matrices_file {c.matrices_file}",
+                "integrator": f"built-in {newmark}"}
+    upper = any(p is not None for p in building.yielding[i:])
+    return {"engine": "newmark", "model": floors,
+            "integrator": f"built-in {newmark}" + (", Newton on the Bouc-Wen stories"
+                                                   if upper else "")}
+
+
 def prepare_motion(cfg: RunConfig) -> tuple[GroundMotion, float]:
     """Load, baseline-correct, high-pass, scale and then trim the configured motion.
 
@@ -526,6 +549,7 @@ def run(cfg: RunConfig, progress=None, keep_unstable: bool = False,
                           else building.damping_model),
         "natural_frequencies_hz": building.natural_frequencies_hz.tolist(),
         "modal_damping_ratios": zetas.tolist()}
+    summary["computational"] = computational_summary(cfg, building)
     if building.yielding:
         summary["yielding"] = yielding_summary(building, H.u, entire.u)
     summary["controller"] = {"name": getattr(loop.controller, "name", "?"),
