@@ -312,9 +312,22 @@ class CouplingLoop:
                                      self._clamped_samples,
                                      getattr(actuator, "left_cylinder", None))
         self.substeps, self.delay_steps = int(substeps), delay_steps
+        self._fast = None
 
     def _clamped_samples(self) -> int:
+        if self._fast is not None:   # the compiled samples' counts into the actuator
+            self._fast.sync()
         return getattr(getattr(self.rig, "actuator", None), "clamped_samples", 0)
+
+    def _compiled(self, ground_accel_fast, record):
+        """The compiled physics samples of the force loop (:mod:`sstt_mj.coupling.compiled`)
+        bound to this run, or None where they run in Python."""
+        from sstt_mj.coupling.compiled import compiled_steps
+
+        fast = compiled_steps(self.force_loop)
+        if fast is not None:
+            fast.bind(ground_accel_fast, record, self.substeps)
+        return fast
 
     @property
     def rig(self):
@@ -384,35 +397,71 @@ class CouplingLoop:
         force_step, finish, reference, sample = (self.force_loop.step, steps.finish,
                                                  steps.reference, rig.sample)
         ag_list = ag_fast.tolist()   # Python floats: the force loop runs N * S times
+        # the physics samples compiled where they can be (the same numbers as the Python
+        # path; SSTT_PYTHON_LOOP=1 forces Python): the parts' scalar states live in `fast`
+        # and are written back before each check that reads them and at the end
+        fast = self._fast = None if exact else self._compiled(ag_fast, record)
+        left_cylinder = steps.left_cylinder
+        if fast is not None:
+            fast_step = fast.step
+            if left_cylinder is not None:
+                steps.left_cylinder = _left_cylinder_of(fast, rig.actuator, left_cylinder)
         next_checkpoint = time.monotonic() + checkpoint_every_s
-        for n in range(N):
-            r = reference(H, n)
-            k0 = n * S
-            if exact:
-                a_t = ag_fast[k0 + S]
-                if yielding:   # iterate the interface force within the step
-                    f = exact_interface_force(rig, comp, a_t, H.base_shear[n], n, dt)
+        try:
+            for n in range(N):
+                r = reference(H, n)
+                k0 = n * S
+                if exact:
+                    a_t = ag_fast[k0 + S]
+                    if yielding:   # iterate the interface force within the step
+                        f = exact_interface_force(rig, comp, a_t, H.base_shear[n], n, dt)
+                    else:
+                        a0, h = rig.affine_separation_accel(a_t)
+                        R0, g = comp.affine_shear()
+                        f = (R0 + g * a0) / (1.0 - g * h)
+                    rig.step_exact(f, a_t)
+                    r = u = f
+                    for rec in record:
+                        rec[k0 + 1: k0 + S + 1] = f
+                elif fast is not None:
+                    u = fast_step(r, k0, S)
                 else:
-                    a0, h = rig.affine_separation_accel(a_t)
-                    R0, g = comp.affine_shear()
-                    f = (R0 + g * a0) / (1.0 - g * h)
-                rig.step_exact(f, a_t)
-                r = u = f
-                for rec in record:
-                    rec[k0 + 1: k0 + S + 1] = f
-            else:
-                u = force_step(r, ag_list[k0 + 1: k0 + S + 1], record, k0)
-            finish(H, n, sample(), r, u)
-            if (n + 1) % 100 == 0:
-                if progress is not None and (n + 1) % 1000 == 0:
-                    progress(n + 1)
-                if checkpoint is not None and time.monotonic() >= next_checkpoint:
-                    checkpoint(H, n + 1)
-                    next_checkpoint = time.monotonic() + checkpoint_every_s
-        steps.end(H, N)
+                    u = force_step(r, ag_list[k0 + 1: k0 + S + 1], record, k0)
+                finish(H, n, sample(), r, u)
+                if (n + 1) % 100 == 0:
+                    if progress is not None and (n + 1) % 1000 == 0:
+                        progress(n + 1)
+                    if checkpoint is not None and time.monotonic() >= next_checkpoint:
+                        if fast is not None:
+                            fast.sync()
+                        checkpoint(H, n + 1)
+                        next_checkpoint = time.monotonic() + checkpoint_every_s
+            steps.end(H, N)
+        finally:
+            if fast is not None:
+                fast.sync()
+                steps.left_cylinder = left_cylinder
+                self._fast = None
         if progress is not None:
             progress(N)
         return H
+
+
+def _left_cylinder_of(fast, actuator, left_cylinder):
+    """``left_cylinder`` for a run whose actuator state is in ``fast`` (compiled): the
+    actuator's own test, asked only when its largest stroke outside the cylinder is past
+    the tolerance (its states synced first)."""
+    from sstt_mj.experimental.hydraulic import CYLINDER_TOLERANCE_M
+
+    bound = actuator.cylinder_half_length_m + CYLINDER_TOLERANCE_M
+    peak = fast.peak_outside_stroke
+
+    def left():
+        if peak() <= bound:
+            return None
+        fast.sync()
+        return left_cylinder()
+    return left
 
 
 def _allocate(N: int, S: int, nfl: int, dt: float) -> Histories:

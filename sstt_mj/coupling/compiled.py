@@ -1,0 +1,786 @@
+"""The force loop's physics samples of one structural step, compiled with numba.
+
+:class:`CompiledSteps` runs what :meth:`sstt_mj.coupling.force_loop.ForceLoop.step` runs
+(the controller, the actuator, the rig) for the ``substeps`` physics samples of one
+structural step in one compiled call, with the same arithmetic in the same order, so that
+the histories are those of the Python path to the bit (``tests/test_compiled.py``):
+
+* the controller's state-space update (Eqn 3.2) and its command clamp, the floor-velocity
+  compensation around it (:class:`controllers.interaction.FloorVelocityCompensation` on
+  the MuJoCo rig's own velocities) or the ideal interface's pass-through;
+* the actuator: Eqn 3.1 as a state space with its force clamp and command delay
+  (:class:`~sstt_mj.experimental.actuator.IdentifiedActuator`), the ideal force source,
+  or the servo-hydraulic model (:class:`~sstt_mj.experimental.hydraulic.
+  HydraulicActuator`, its arithmetic ported line by line);
+* on the MuJoCo rig (:class:`~sstt_mj.experimental.mujoco_rig.MuJoCoRig`): the ideal or
+  servo table drive, ``mj_step2`` / ``mj_step1`` called from the compiled code (the C
+  functions of MuJoCo's own shared library, through their addresses), the sensors with
+  their seeded noise (the rig's own ``numpy.random.Generator``, the samples of a structural
+  step drawn at once: the same numbers in the same order),
+  the flexible mount's load cell, the end-stop bookkeeping; on the numerical twin the
+  actuator samples (its floors' Newmark step stays in Python, once per structural step);
+* the records of the reference, command and load cell at the physics rate.
+
+The state-space products go through the very BLAS routine ``numpy.dot`` uses
+(``cblas_dgemv`` of NumPy's bundled OpenBLAS, by its address), since a plain loop sums in
+another order and differs in the last bits. No global state: no MuJoCo callback is
+installed (``mjcb_control`` is one per process); each :class:`CompiledSteps` holds its
+parts' addresses in its own arrays.
+
+What is not compiled runs in Python (:func:`compiled_steps` returns None and says why in
+:func:`not_compiled_reason`): a controller given as a ``module:Class``, yielding stories
+(Bouc-Wen forces), the piston's seal friction, a controller or rig of another type, a
+command check (the real-time target's). The environment variable ``SSTT_PYTHON_LOOP=1``
+forces the Python path (for debugging: the two paths give the same numbers).
+
+State: while a run uses it, the parts' scalar states (the actuator's force and counts, the
+hydraulic pressures, the rig's load cell, the end-stop contact) live in this object's
+arrays; :meth:`CompiledSteps.sync` writes them back to the Python objects (the coupling
+loop calls it before each check that reads them and when the run ends) and
+:meth:`CompiledSteps.load` reads them in. The arrays views of the parts (filter states,
+delay buffers, noise) are shared, not copied.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+from pathlib import Path
+
+import numba
+import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
+
+ENV_PYTHON_LOOP = "SSTT_PYTHON_LOOP"
+"""Set to 1 to run the force loop in Python (the reference path) instead of compiled."""
+EVENT_CAPACITY = 64
+"""Closed end-stop contacts held between two moves into the rig's list (at most
+``substeps / 2 + 1`` close in one structural step)."""
+
+# ---- layout of the arrays the kernel reads (A: addresses, P: parameters, X: float state,
+#      I: integer configuration and state) ----------------------------------------------------
+(A_STEP1, A_STEP2, A_M, A_D, A_DGEMV, A_QPOS, A_QVEL, A_CTRL, A_SD, A_PASSIVE, A_BIAS,
+ A_CONSTRAINT, A_CM, A_CXU, A_COUT, A_AM, A_AXU, A_AOUT, A_DBUF, A_NOISE, A_Z, A_SIGMA,
+ A_RNZ_K, A_RNZ_R, A_AG, A_REF, A_CMD, A_FORCE, A_EVENTS, A_ZBUF, A_P, A_X, A_I,
+ A_N) = range(34)
+
+(P_CLIM, P_FGAIN, P_FLIM, P_FFRIC, P_CAP, P_RPISTON, P_RTABLE, P_KP, P_KD, P_H, P_STROKE,
+ P_HA, P_HL, P_HVD, P_HBETA, P_HHS, P_F11, P_F12, P_F21, P_F22, P_G1, P_G2, P_HLIM, P_HD,
+ P_HCL, P_HPS, P_HPR, P_HKQ, P_HDP0, P_HLAM, P_HRLAM, P_HFC, P_HVC, P_HB, P_DT,
+ P_N) = range(36)
+
+(X_FORCE, X_LVDT, X_SLAB, X_TIME, X_XG, X_VG, X_AFORCE, X_HP1, X_HP2, X_HX, X_HXD, X_HPF,
+ X_HROD, X_HPEAKOUT, X_HPEAKP, X_HLOWP, X_OPEN_T, X_OPEN_SIDE, X_OPEN_V, X_OPEN_PEAK,
+ X_STROKE, X_RATE, X_N) = range(23)
+
+(I_RIG, I_CTRL, I_HAS_CLIM, I_HAS_FLIM, I_CSAT, I_FSAT, I_CN, I_ACT, I_HAS_CAP, I_AN,
+ I_DSAMPLES, I_DK, I_ACLAMPED, I_HSAT, I_HOUT, I_HSUB, I_TABLE, I_NRNZ, I_QP, I_VP, I_VT,
+ I_V0, I_NFLOORS, I_UFORCE, I_UTABLE, I_SLOAD, I_STABLE, I_NOISY, I_NSENS, I_CELL, I_VM,
+ I_STOPS, I_OPEN, I_EVC, I_SUBSTEPS, I_N) = range(36)
+
+RIG_MUJOCO, RIG_TWIN = 0, 1
+CTRL_PASS, CTRL_FILTER, CTRL_FLOOR = 0, 1, 2
+ACT_TF, ACT_IDEAL, ACT_HYD = 0, 1, 2
+TABLE_IDEAL, TABLE_SERVO = 0, 1
+CELL_INLINE, CELL_ROD, CELL_MOUNT = 0, 1, 2
+
+
+def _python_forced() -> bool:
+    return os.environ.get(ENV_PYTHON_LOOP, "").strip() not in ("", "0")
+
+
+# ---- addresses of the C functions -------------------------------------------------------------
+def _c_functions() -> tuple[int, int, int]:
+    """Addresses of MuJoCo's ``mj_step1``, ``mj_step2`` and NumPy's ``cblas_dgemv``."""
+    import mujoco
+
+    lib = ctypes.CDLL(str(next(Path(mujoco.__file__).parent.glob("libmujoco.so*"))))
+    step1 = ctypes.cast(lib.mj_step1, ctypes.c_void_p).value
+    step2 = ctypes.cast(lib.mj_step2, ctypes.c_void_p).value
+    return step1, step2, _numpy_dgemv()
+
+
+def _numpy_dgemv() -> int:
+    """The address of the ``cblas_dgemv`` that ``numpy.dot`` calls (NumPy's own OpenBLAS,
+    64-bit integers), checked on a product against ``numpy.dot``."""
+    libs = Path(np.__file__).parent.parent / "numpy.libs"
+    for path in sorted(libs.glob("libscipy_openblas64_*.so*")):
+        lib = ctypes.CDLL(str(path))
+        fn = getattr(lib, "scipy_cblas_dgemv64_", None)
+        if fn is not None:
+            return ctypes.cast(fn, ctypes.c_void_p).value
+    raise OSError("NumPy's bundled OpenBLAS (scipy_cblas_dgemv64_) was not found")
+
+
+# ---- C calls from compiled code -------------------------------------------------------------
+@intrinsic
+def _call_md(typingctx, fn, m, d):
+    """``fn(m, d)``: the C function ``void (const mjModel*, mjData*)`` at address ``fn``."""
+    sig = types.void(types.int64, types.int64, types.int64)
+
+    def codegen(context, builder, signature, args):
+        i64 = ir.IntType(64)
+        fnty = ir.FunctionType(ir.VoidType(), [i64, i64])
+        builder.call(builder.inttoptr(args[0], fnty.as_pointer()), [args[1], args[2]])
+        return context.get_dummy_value()
+    return sig, codegen
+
+
+@intrinsic
+def _dgemv(typingctx, fn, rows, cols, a, x, y):
+    """``y = A x`` (``A`` row-major, ``rows x cols``, at address ``a``) by the
+    ``cblas_dgemv`` (64-bit integers) at address ``fn``: row-major, no transpose, as
+    ``numpy.dot`` calls it."""
+    sig = types.void(types.int64, types.int64, types.int64, types.int64, types.int64,
+                     types.int64)
+
+    def codegen(context, builder, signature, args):
+        i32, i64, f64 = ir.IntType(32), ir.IntType(64), ir.DoubleType()
+        p = f64.as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [i32, i32, i64, i64, f64, p, i64, p, i64, f64,
+                                               p, i64])
+        inc = ir.Constant(i64, 1)
+        builder.call(builder.inttoptr(args[0], fnty.as_pointer()),
+                     [ir.Constant(i32, 101), ir.Constant(i32, 111), args[1], args[2],
+                      ir.Constant(f64, 1.0), builder.inttoptr(args[3], p), args[2],
+                      builder.inttoptr(args[4], p), inc, ir.Constant(f64, 0.0),
+                      builder.inttoptr(args[5], p), inc])
+        return context.get_dummy_value()
+    return sig, codegen
+
+
+@intrinsic
+def _f64(typingctx, addr):
+    """The address ``addr`` as a ``double*``."""
+    sig = types.CPointer(types.float64)(types.int64)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
+    return sig, codegen
+
+
+@intrinsic
+def _i64(typingctx, addr):
+    """The address ``addr`` as an ``int64*``."""
+    sig = types.CPointer(types.int64)(types.int64)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
+    return sig, codegen
+
+
+_BIG = 1 << 40   # the shape of a view whose length the kernel does not need (no bounds checks)
+
+
+@numba.njit(cache=True)
+def _floor_velocity(qvel, vt, v0, n):
+    """``qvel[vt] + qvel[v0:v0 + n].sum()`` summed as NumPy's ``add.reduce`` sums up to 9
+    elements (the first, plus the others added left to right from 0.0)."""
+    if n == 1:
+        return qvel[vt] + qvel[v0]
+    rest = 0.0
+    for i in range(1, n):
+        rest += qvel[v0 + i]
+    return qvel[vt] + (qvel[v0] + rest)
+
+
+@numba.njit(cache=True)
+def _hydraulic_step(P, X, I, dbuf, command, stroke, stroke_rate):
+    """:meth:`HydraulicActuator.step`, the same operations in the same order."""
+    nd = I[I_DSAMPLES]
+    if nd:
+        kk = I[I_DK]
+        u = dbuf[kk]
+        dbuf[kk] = command
+        I[I_DK] = (kk + 1) % nd
+    else:
+        u = command
+    v = stroke_rate
+    s = stroke
+    A = P[P_HA]
+    L = P[P_HL]
+    if s > L:
+        if s > X[X_HPEAKOUT]:
+            X[X_HPEAKOUT] = s
+        s = L
+        I[I_HOUT] += 1
+    elif s < -L:
+        if -s > X[X_HPEAKOUT]:
+            X[X_HPEAKOUT] = -s
+        s = -L
+        I[I_HOUT] += 1
+    Vd, beta, hs = P[P_HVD], P[P_HBETA], P[P_HHS]
+    c1 = beta * hs / (Vd + A * (L + s))
+    c2 = beta * hs / (Vd + A * (L - s))
+    f11, f12, f21, f22, g1, g2 = P[P_F11], P[P_F12], P[P_F21], P[P_F22], P[P_G1], P[P_G2]
+    lim, d, cl = P[P_HLIM], P[P_HD], P[P_HCL]
+    ps, pr = P[P_HPS], P[P_HPR]
+    kq, dp0, lam = P[P_HKQ], P[P_HDP0], P[P_HLAM]
+    rlam = P[P_HRLAM]
+    av = A * v
+    x, xd, p1, p2 = X[X_HX], X[X_HXD], X[X_HP1], X[X_HP2]
+    clamped = False
+    saturated = False
+    for _ in range(I[I_HSUB]):
+        xn = f11 * x + f12 * xd + g1 * u
+        xd = f21 * x + f22 * xd + g2 * u
+        x = xn
+        if x > lim:
+            x, xd, saturated = lim, 0.0, True
+        elif x < -lim:
+            x, xd, saturated = -lim, 0.0, True
+        if x > d:
+            xe = x - d
+        elif x < -d:
+            xe = x + d
+        else:
+            xe = 0.0
+        k = kq * xe
+        if xe >= 0.0:
+            dp1, dp2 = ps - p1, p2 - pr
+        else:
+            dp1, dp2 = p1 - pr, ps - p2
+        a1, a2 = abs(dp1), abs(dp2)
+        if a1 > lam:
+            r1 = math.sqrt(a1 / dp0)
+            s1 = 0.5 * r1 / a1
+        else:
+            r1 = a1 * rlam
+            s1 = rlam
+        if a2 > lam:
+            r2 = math.sqrt(a2 / dp0)
+            s2 = 0.5 * r2 / a2
+        else:
+            r2 = a2 * rlam
+            s2 = rlam
+        if dp1 < 0.0:
+            r1 = -r1
+        if dp2 < 0.0:
+            r2 = -r2
+        q1 = k * r1
+        q2 = -k * r2
+        ak = abs(k)
+        g1s, g2s = ak * s1, ak * s2
+        leak = cl * (p1 - p2)
+        n1 = p1 + c1 * (q1 - av - leak) / (1.0 + c1 * (g1s + cl))
+        n2 = p2 + c2 * (q2 + av + leak) / (1.0 + c2 * (g2s + cl))
+        if n1 < 0.0:
+            n1, clamped = 0.0, True
+        elif n1 > ps:
+            n1, clamped = ps, True
+        if n2 < 0.0:
+            n2, clamped = 0.0, True
+        elif n2 > ps:
+            n2, clamped = ps, True
+        p1, p2 = n1, n2
+    X[X_HX], X[X_HXD], X[X_HP1], X[X_HP2] = x, xd, p1, p2
+    if p1 > X[X_HPEAKP]:
+        X[X_HPEAKP] = p1
+    if p2 > X[X_HPEAKP]:
+        X[X_HPEAKP] = p2
+    if p1 < X[X_HLOWP]:
+        X[X_HLOWP] = p1
+    if p2 < X[X_HLOWP]:
+        X[X_HLOWP] = p2
+    if clamped:
+        I[I_ACLAMPED] += 1
+    if saturated:
+        I[I_HSAT] += 1
+    fp = A * (p1 - p2)
+    rod = -fp
+    if P[P_HFC]:
+        rod += P[P_HFC] * math.tanh(v / P[P_HVC])
+    X[X_HPF] = -fp
+    X[X_HROD] = rod
+    force = rod + P[P_HB] * v
+    X[X_AFORCE] = force
+    return force
+
+
+@numba.njit(cache=True)
+def structural_step(A, reference, at, substeps):
+    """The ``substeps`` physics samples ``at -> at + substeps`` of the force loop (module
+    docstring) under ``reference`` [N]; returns the last valve command [V]. ``A`` holds
+    the addresses of everything else (one array argument: each costs its unboxing)."""
+    P = numba.carray(_f64(A[A_P]), P_N)
+    X = numba.carray(_f64(A[A_X]), X_N)
+    I = numba.carray(_i64(A[A_I]), I_N)
+    on_mujoco = I[I_RIG] == RIG_MUJOCO
+    ctrl_kind, cn = I[I_CTRL], I[I_CN]
+    act_kind, an = I[I_ACT], I[I_AN]
+    gemv = A[A_DGEMV]
+    ag = numba.carray(_f64(A[A_AG]), _BIG)
+    ref_rec = numba.carray(_f64(A[A_REF]), _BIG)
+    cmd_rec = numba.carray(_f64(A[A_CMD]), _BIG)
+    force_rec = numba.carray(_f64(A[A_FORCE]), _BIG)
+    cxu = numba.carray(_f64(A[A_CXU]), _BIG)
+    cout = numba.carray(_f64(A[A_COUT]), _BIG)
+    axu = numba.carray(_f64(A[A_AXU]), _BIG)
+    aout = numba.carray(_f64(A[A_AOUT]), _BIG)
+    dbuf = numba.carray(_f64(A[A_DBUF]), _BIG)
+    qpos = numba.carray(_f64(A[A_QPOS]), _BIG)
+    qvel = numba.carray(_f64(A[A_QVEL]), _BIG)
+    ctrl = numba.carray(_f64(A[A_CTRL]), _BIG)
+    sd = numba.carray(_f64(A[A_SD]), _BIG)
+    passive = numba.carray(_f64(A[A_PASSIVE]), _BIG)
+    bias = numba.carray(_f64(A[A_BIAS]), _BIG)
+    constraint = numba.carray(_f64(A[A_CONSTRAINT]), _BIG)
+    noise = numba.carray(_f64(A[A_NOISE]), _BIG)
+    z = numba.carray(_f64(A[A_Z]), _BIG)
+    sigma = numba.carray(_f64(A[A_SIGMA]), _BIG)
+    rnz_k = numba.carray(_i64(A[A_RNZ_K]), _BIG)
+    rnz_r = numba.carray(_f64(A[A_RNZ_R]), _BIG)
+    events = numba.carray(_f64(A[A_EVENTS]), _BIG)
+    zbuf = numba.carray(_f64(A[A_ZBUF]), _BIG)
+    qp, vp, vt = I[I_QP], I[I_VP], I[I_VT]
+    nf = I[I_NFLOORS]
+    u = 0.0
+    for j in range(substeps):
+        k = at + j + 1
+        a_next = ag[k]
+        y = X[X_FORCE]
+        # the controller (ForceController.step, FloorVelocityCompensation.step)
+        if ctrl_kind == CTRL_PASS:
+            u = reference
+        else:
+            r = reference
+            if ctrl_kind == CTRL_FLOOR and P[P_FFRIC] != 0.0:
+                r = r - P[P_FFRIC] * qvel[vp]
+            cxu[cn] = r - y
+            _dgemv(gemv, cn + 2, cn + 1, A[A_CM], A[A_CXU], A[A_COUT])
+            for i in range(cn):
+                cxu[i] = cout[i]
+            u = cout[cn]
+            if I[I_HAS_CLIM]:
+                lim = P[P_CLIM]
+                if u > lim or u < -lim:
+                    I[I_CSAT] += 1
+                    u = lim if u > 0 else -lim
+            if ctrl_kind == CTRL_FLOOR:
+                u = u + P[P_FGAIN] * _floor_velocity(qvel, vt, I[I_V0], nf)
+                if I[I_HAS_FLIM]:
+                    lim = P[P_FLIM]
+                    if u > lim or u < -lim:
+                        I[I_FSAT] += 1
+                        u = lim if u > 0 else -lim
+        # the actuator, with the piston's motion of the sample's start
+        if on_mujoco:
+            stroke, rate = qpos[qp], qvel[vp]
+        else:
+            stroke, rate = X[X_STROKE], X[X_RATE]
+        if act_kind == ACT_HYD:
+            f = _hydraulic_step(P, X, I, dbuf, u, stroke, rate)
+        else:
+            ds = I[I_DSAMPLES]
+            if ds == 0:
+                c = u
+            else:
+                dk = I[I_DK]
+                c = dbuf[dk]
+                dbuf[dk] = u
+                I[I_DK] = (dk + 1) % ds
+            if act_kind == ACT_TF:
+                axu[an] = c
+                _dgemv(gemv, an + 2, an + 1, A[A_AM], A[A_AXU], A[A_AOUT])
+                for i in range(an):
+                    axu[i] = aout[i]
+                raw = aout[an + 1]
+            else:
+                raw = c
+            f = raw
+            if I[I_HAS_CAP]:   # min(max(raw, -cap), cap), Python's tie and NaN rules
+                cap = P[P_CAP]
+                if -cap > f:
+                    f = -cap
+                if cap < f:
+                    f = cap
+            X[X_AFORCE] = f
+            if f != raw:
+                I[I_ACLAMPED] += 1
+        if not on_mujoco:   # the twin: its load cell is the actuator's force
+            X[X_FORCE] = f
+            ref_rec[k] = reference
+            cmd_rec[k] = u
+            force_rec[k] = f
+            continue
+        # MuJoCoRig.step: the motor, the table drive, MuJoCo's sample
+        ctrl[I[I_UFORCE]] = -f
+        if I[I_TABLE] == TABLE_IDEAL:
+            free = -P[P_RPISTON] * f
+            for i in range(I[I_NRNZ]):
+                kk = rnz_k[i]
+                free += rnz_r[i] * (passive[kk] - bias[kk])
+            ft = (a_next - free) / P[P_RTABLE]
+        else:
+            h = P[P_H]
+            X[X_VG] += h * a_next
+            X[X_XG] += h * X[X_VG]
+            ft = P[P_KP] * (X[X_XG] - X[X_LVDT]) - P[P_KD] * qvel[vt]
+        ctrl[I[I_UTABLE]] = ft
+        if I[I_VM] >= 0:
+            X[X_SLAB] = -passive[I[I_VM]]
+        _call_md(A[A_STEP2], A[A_M], A[A_D])
+        _call_md(A[A_STEP1], A[A_M], A[A_D])
+        X[X_TIME] += P[P_DT]
+        # the sensors (MuJoCoRig._measure)
+        if I[I_NOISY]:
+            ns = I[I_NSENS]
+            for i in range(ns):
+                z[i] = zbuf[j * ns + i]
+            for i in range(ns):
+                noise[i] = z[i] * sigma[i]
+        cell = I[I_CELL]
+        if cell == CELL_MOUNT:
+            F = X[X_SLAB] + noise[nf + 1]
+        elif cell == CELL_ROD:
+            F = X[X_HROD] + noise[nf + 1]
+        else:
+            F = -sd[I[I_SLOAD]] - 0.0 + noise[nf + 1]
+        X[X_FORCE] = F
+        X[X_LVDT] = sd[I[I_STABLE]] + noise[nf + 3]
+        # the end stops (MuJoCoRig._track_stop)
+        if I[I_STOPS]:
+            s = qpos[qp]
+            L = P[P_STROKE]
+            outside = s > L or s < -L
+            if outside or I[I_OPEN]:
+                fs = abs(constraint[vp])
+                if not I[I_OPEN]:
+                    I[I_OPEN] = 1
+                    X[X_OPEN_T] = X[X_TIME]
+                    X[X_OPEN_SIDE] = 1.0 if s > 0 else -1.0
+                    X[X_OPEN_V] = qvel[vp]
+                    X[X_OPEN_PEAK] = fs
+                else:
+                    if fs > X[X_OPEN_PEAK]:
+                        X[X_OPEN_PEAK] = fs
+                    if not outside:
+                        e = I[I_EVC]
+                        events[4 * e] = X[X_OPEN_T]
+                        events[4 * e + 1] = X[X_OPEN_SIDE]
+                        events[4 * e + 2] = X[X_OPEN_V]
+                        events[4 * e + 3] = X[X_OPEN_PEAK]
+                        I[I_EVC] = e + 1
+                        I[I_OPEN] = 0
+        ref_rec[k] = reference
+        cmd_rec[k] = u
+        force_rec[k] = F
+    return u
+
+
+# ---- building ---------------------------------------------------------------------------------
+def not_compiled_reason(rig, controller, check=None) -> str | None:
+    """Why the force loop of ``rig`` and ``controller`` runs in Python, or None when the
+    compiled path covers it."""
+    from controllers.controller_file import ForceController, PassThrough
+    from controllers.interaction import FloorVelocityCompensation
+    from sstt_mj.experimental.actuator import IdentifiedActuator, IdealActuator
+    from sstt_mj.experimental.hydraulic import HydraulicActuator
+    from sstt_mj.experimental.mujoco_rig import MuJoCoRig
+    from sstt_mj.experimental.twin import NumericalTwin
+
+    if _python_forced():
+        return f"{ENV_PYTHON_LOOP} is set"
+    if check is not None:
+        return "a command check runs in Python"
+    if type(rig) is MuJoCoRig:
+        if rig._stories is not None:
+            return "yielding stories (Bouc-Wen forces) on the MuJoCo rig"
+        if rig._friction:
+            return "the piston's seal friction"
+    elif type(rig) is not NumericalTwin:
+        return f"rig {type(rig).__name__}"
+    elif rig.substeps < 1:
+        return "no substeps"
+    act = rig.actuator
+    if type(act) not in (IdentifiedActuator, IdealActuator, HydraulicActuator):
+        return f"actuator {type(act).__name__}"
+    if type(act) is IdentifiedActuator and act.filt._n < 1:
+        return "a static actuator model"
+    inner = controller
+    if type(controller) is FloorVelocityCompensation:
+        if type(rig) is not MuJoCoRig:
+            return "floor-velocity compensation off the MuJoCo rig"
+        if controller.floor_velocity != rig.separation_velocity:
+            return "floor-velocity compensation on another velocity"
+        if controller.friction and controller.stroke_rate != rig.stroke_rate:
+            return "guide friction fed forward from another stroke rate"
+        if rig.n_floors > 8:
+            return "floor-velocity compensation on more than 8 floors"
+        inner = controller.controller
+    if type(inner) is PassThrough:
+        if inner is not controller:
+            return "floor-velocity compensation around the ideal interface"
+        return None
+    if type(inner) is not ForceController:
+        return f"controller {type(inner).__name__} (a Python class)"
+    if inner.filt._n < 1:
+        return "a static controller"
+    return None
+
+
+def compiled_steps(force_loop) -> CompiledSteps | None:
+    """The compiled physics samples of ``force_loop``'s rig and controller, or None when
+    they run in Python (:func:`not_compiled_reason`)."""
+    if not_compiled_reason(force_loop.rig, force_loop.controller, force_loop.check):
+        return None
+    return CompiledSteps(force_loop)
+
+
+def _addr(a: np.ndarray) -> int:
+    if not (a.flags.c_contiguous and a.dtype in (np.float64, np.int64)):
+        raise ValueError("compiled force loop: a contiguous float64/int64 array expected")
+    return int(a.ctypes.data)
+
+
+class CompiledSteps:
+    """The physics samples of one structural step of a :class:`ForceLoop`, compiled.
+
+    Parameters
+    ----------
+    force_loop : ForceLoop
+        Its rig and controller (:func:`not_compiled_reason` must be None for them).
+
+    Use: :meth:`bind` the run's ground motion and records, :meth:`load`, then
+    :meth:`step` once per structural step; :meth:`sync` before anything reads the parts'
+    scalar states.
+    """
+
+    def __init__(self, force_loop):
+        from controllers.interaction import FloorVelocityCompensation
+        from controllers.controller_file import PassThrough
+        from sstt_mj.experimental.actuator import IdentifiedActuator, IdealActuator
+        from sstt_mj.experimental.mujoco_rig import MuJoCoRig
+
+        self.force_loop = fl = force_loop
+        self.rig, self.controller = rig, ctrl = fl.rig, fl.controller
+        self.act = act = rig.actuator
+        self.kernel = structural_step
+        A = self.A = np.zeros(A_N, dtype=np.int64)
+        P = self.P = np.zeros(P_N)
+        self.X = np.zeros(X_N)
+        I = self.I = np.zeros(I_N, dtype=np.int64)
+        A[A_P], A[A_X], A[A_I] = _addr(P), _addr(self.X), _addr(I)
+        A[A_STEP1], A[A_STEP2], A[A_DGEMV] = _c_functions()
+        self.mujoco = type(rig) is MuJoCoRig
+        I[I_RIG] = RIG_MUJOCO if self.mujoco else RIG_TWIN
+
+        # controller
+        self.fvc = ctrl if type(ctrl) is FloorVelocityCompensation else None
+        inner = ctrl.controller if self.fvc is not None else ctrl
+        self.inner = inner
+        if type(inner) is PassThrough:
+            I[I_CTRL] = CTRL_PASS
+        else:
+            I[I_CTRL] = CTRL_FLOOR if self.fvc is not None else CTRL_FILTER
+            f = inner.filt
+            A[A_CM], A[A_CXU], A[A_COUT] = _addr(f._M), _addr(f._xu), _addr(f._out)
+            I[I_CN] = f._n
+            I[I_HAS_CLIM] = inner.command_limit is not None
+            P[P_CLIM] = inner.command_limit or 0.0
+        if self.fvc is not None:
+            P[P_FGAIN], P[P_FFRIC] = self.fvc.gain, self.fvc.friction
+            I[I_HAS_FLIM] = self.fvc.command_limit is not None
+            P[P_FLIM] = self.fvc.command_limit or 0.0
+
+        # actuator
+        if type(act) is IdentifiedActuator or type(act) is IdealActuator:
+            I[I_ACT] = ACT_TF if type(act) is IdentifiedActuator else ACT_IDEAL
+            if type(act) is IdentifiedActuator:
+                f = act.filt
+                A[A_AM], A[A_AXU], A[A_AOUT] = _addr(f._M), _addr(f._xu), _addr(f._out)
+                I[I_AN] = f._n
+            I[I_HAS_CAP] = act.force_capacity is not None
+            P[P_CAP] = act.force_capacity or 0.0
+            A[A_DBUF] = _addr(act.delay.buf)
+            I[I_DSAMPLES] = act.delay.samples
+        else:
+            self._hydraulic(act)
+
+        if self.mujoco:
+            self._mujoco(rig)
+        self._events = np.zeros((EVENT_CAPACITY, 4))
+        A[A_EVENTS] = _addr(self._events)
+        self.load()
+
+    def _hydraulic(self, act) -> None:
+        A, P, I = self.A, self.P, self.I
+        p = act.params
+        I[I_ACT] = ACT_HYD
+        I[I_HSUB] = act.substeps
+        I[I_DSAMPLES] = act._nd
+        self._hbuf = np.zeros(max(act._nd, 1))
+        A[A_DBUF] = _addr(self._hbuf)
+        P[P_HA], P[P_HL] = p.piston_area_m2, p.half_stroke_m
+        P[P_HVD], P[P_HBETA], P[P_HHS] = p.dead_volume_m3, p.bulk_modulus_pa, act._hs
+        P[P_F11:P_G2 + 1] = act._phi
+        P[P_HLIM], P[P_HD], P[P_HCL] = p.spool_limit, p.spool_overlap, p.leakage_m3_s_pa
+        P[P_HPS], P[P_HPR] = p.supply_pressure_pa, p.return_pressure_pa
+        P[P_HKQ], P[P_HDP0], P[P_HLAM] = act._kq, act._dp0, act._lam
+        P[P_HRLAM] = 1.0 / math.sqrt(act._lam * act._dp0)
+        P[P_HFC], P[P_HVC] = p.coulomb_friction_n, p.coulomb_velocity_m_s
+        P[P_HB] = p.viscous_friction_n_s_m
+
+    def _mujoco(self, rig) -> None:
+        from sstt_mj.experimental.table import IdealTable
+
+        A, P, I = self.A, self.P, self.I
+        d = rig.data
+        A[A_M], A[A_D] = rig.model._address, d._address
+        for slot, arr in ((A_QPOS, d.qpos), (A_QVEL, d.qvel), (A_CTRL, d.ctrl),
+                          (A_SD, d.sensordata), (A_PASSIVE, d.qfrc_passive),
+                          (A_BIAS, d.qfrc_bias), (A_CONSTRAINT, d.qfrc_constraint),
+                          (A_NOISE, rig._noise), (A_Z, rig._z), (A_SIGMA, rig._sigma)):
+            A[slot] = _addr(arr)
+        t = rig.table
+        if type(t) is IdealTable:
+            I[I_TABLE] = TABLE_IDEAL
+            self._rnz_k = np.array([k for k, _ in t._r_nz] or [0], dtype=np.int64)
+            self._rnz_r = np.array([r for _, r in t._r_nz] or [0.0])
+            A[A_RNZ_K], A[A_RNZ_R] = _addr(self._rnz_k), _addr(self._rnz_r)
+            I[I_NRNZ] = len(t._r_nz)
+            P[P_RPISTON], P[P_RTABLE] = t._r_piston, t._r_table
+        else:
+            I[I_TABLE] = TABLE_SERVO
+            P[P_KP], P[P_KD], P[P_H] = t._kp, t._kd, t._h
+        I[I_QP], I[I_VP], I[I_VT] = rig._qp, rig._vp, rig._vt
+        I[I_V0] = int(rig.model.joint("story1").dofadr[0])
+        I[I_NFLOORS] = rig.n_floors
+        I[I_UFORCE], I[I_UTABLE] = rig._u_force, rig._u_table
+        I[I_SLOAD], I[I_STABLE] = rig._s_load, rig._s_table
+        I[I_NOISY], I[I_NSENS] = rig._noisy, len(rig._sigma)
+        self._noisy = bool(rig._noisy)
+        I[I_CELL] = (CELL_MOUNT if rig._cell_at_mount else
+                     CELL_ROD if rig._rod else CELL_INLINE)
+        I[I_VM] = -1 if rig._vm is None else rig._vm
+        I[I_STOPS] = rig._stops
+        P[P_STROKE] = rig._stroke
+        P[P_DT] = rig.h
+        self.h = rig.h
+
+    # ---- the run --------------------------------------------------------------------------
+    def bind(self, ground_accel_fast: np.ndarray, record, substeps: int) -> None:
+        """The run's ground motion at the physics rate, its records ``(reference, command,
+        force)`` (kept alive here while bound) and the samples of a structural step."""
+        rows = max(EVENT_CAPACITY, int(substeps) // 2 + 2)
+        if len(self._events) < rows:
+            self._events = np.zeros((rows, 4))
+            self.A[A_EVENTS] = _addr(self._events)
+        ag = np.ascontiguousarray(ground_accel_fast, dtype=np.float64)
+        ref, cmd, force = record
+        self._bound = (ag, ref, cmd, force)
+        A = self.A
+        A[A_AG], A[A_REF], A[A_CMD], A[A_FORCE] = (_addr(ag), _addr(ref), _addr(cmd),
+                                                   _addr(force))
+        self._ag = ag
+        if self.mujoco:   # the noise of a structural step's samples, drawn at once
+            self._zbuf = np.zeros((int(substeps), len(self.rig._sigma)))
+            self.A[A_ZBUF] = _addr(self._zbuf)
+
+    def step(self, reference: float, at: int, substeps: int) -> float:
+        """The ``substeps`` physics samples after sample ``at`` (the ground motion's
+        ``at + 1 .. at + substeps`` as the table's targets, records written at those
+        indices) under ``reference``; returns the last command."""
+        X = self.X
+        rig = self.rig
+        if self.mujoco:
+            if self._noisy:   # the rig's generator, drawn in the Python path's order
+                rig._rng.standard_normal(out=self._zbuf[:substeps])
+            u = self.kernel(self.A, reference, at, substeps)
+            rig._force = X.item(X_FORCE)
+            rig._steps += substeps
+            if self.I.item(I_EVC):
+                self._move_events()
+        else:
+            X[X_STROKE], X[X_RATE] = rig.stroke, rig.stroke_rate
+            u = self.kernel(self.A, reference, at, substeps)
+            force = self.act.force = X.item(X_AFORCE)
+            rig._structural_step(force, self._ag.item(at + substeps))
+        self._last = (u, at + substeps)
+        return u
+
+    def _move_events(self) -> None:
+        n = int(self.I[I_EVC])
+        for time_s, side, v, peak in self._events[:n].tolist():
+            self.rig._events.append({"time_s": time_s, "side": "+" if side > 0 else "-",
+                                     "impact_velocity_m_s": v, "peak_force_n": peak})
+        self.I[I_EVC] = 0
+
+    # ---- the parts' states ------------------------------------------------------------------
+    def load(self) -> None:
+        """The parts' scalar states into the arrays (after a reset or a Python step)."""
+        X, I, act = self.X, self.I, self.act
+        inner = self.inner
+        if I[I_CTRL] != CTRL_PASS:
+            I[I_CSAT] = inner.saturated_samples
+        if self.fvc is not None:
+            I[I_FSAT] = self.fvc._clamped
+        X[X_AFORCE] = act.force
+        I[I_ACLAMPED] = act.clamped_samples
+        if I[I_ACT] == ACT_HYD:
+            X[X_HP1], X[X_HP2], X[X_HX], X[X_HXD] = act.p1, act.p2, act.spool, act._spool_rate
+            X[X_HPF], X[X_HROD] = act.pressure_force, act.rod_force
+            X[X_HPEAKOUT] = act.peak_outside_stroke_m
+            X[X_HPEAKP], X[X_HLOWP] = act.peak_pressure_pa, act.lowest_pressure_pa
+            I[I_HSAT], I[I_HOUT] = act.spool_saturated_samples, act.out_of_stroke_samples
+            I[I_DK] = act._k
+            self._hbuf[:] = act._buf
+        else:
+            I[I_DK] = act.delay.k
+        if self.mujoco:
+            rig = self.rig
+            X[X_FORCE], X[X_LVDT], X[X_SLAB] = rig._force, rig._table_lvdt, rig._slab
+            X[X_TIME] = rig.data.time
+            if I[I_TABLE] == TABLE_SERVO:
+                X[X_XG], X[X_VG] = rig.table._xg, rig.table._vg
+            o = rig._open
+            I[I_OPEN] = o is not None
+            if o is not None:
+                X[X_OPEN_T], X[X_OPEN_V] = o["time_s"], o["impact_velocity_m_s"]
+                X[X_OPEN_SIDE] = 1.0 if o["side"] == "+" else -1.0
+                X[X_OPEN_PEAK] = o["peak_force_n"]
+            I[I_EVC] = 0
+        else:
+            X[X_FORCE] = act.force
+
+    def sync(self) -> None:
+        """The arrays' scalar states back into the parts (the rig, its actuator, the
+        controller, the force loop's last command)."""
+        X, I, act = self.X.tolist(), self.I.tolist(), self.act
+        if I[I_CTRL] != CTRL_PASS:
+            self.inner.saturated_samples = I[I_CSAT]
+        if self.fvc is not None:
+            self.fvc._clamped = I[I_FSAT]
+        act.force, act.clamped_samples = X[X_AFORCE], I[I_ACLAMPED]
+        if I[I_ACT] == ACT_HYD:
+            act.p1, act.p2, act.spool, act._spool_rate = (X[X_HP1], X[X_HP2], X[X_HX],
+                                                          X[X_HXD])
+            act.pressure_force, act.rod_force = X[X_HPF], X[X_HROD]
+            act.peak_outside_stroke_m = X[X_HPEAKOUT]
+            act.peak_pressure_pa, act.lowest_pressure_pa = X[X_HPEAKP], X[X_HLOWP]
+            act.spool_saturated_samples, act.out_of_stroke_samples = I[I_HSAT], I[I_HOUT]
+            act._k = I[I_DK]
+            act._buf[:] = self._hbuf.tolist()
+        else:
+            act.delay.k = I[I_DK]
+        if self.mujoco:
+            rig = self.rig
+            rig._force, rig._table_lvdt, rig._slab = X[X_FORCE], X[X_LVDT], X[X_SLAB]
+            if I[I_TABLE] == TABLE_SERVO:
+                rig.table._xg, rig.table._vg = X[X_XG], X[X_VG]
+            if I[I_EVC]:
+                self._move_events()
+            rig._open = ({"time_s": X[X_OPEN_T], "side": "+" if X[X_OPEN_SIDE] > 0 else "-",
+                          "impact_velocity_m_s": X[X_OPEN_V], "peak_force_n": X[X_OPEN_PEAK]}
+                         if I[I_OPEN] else None)
+        last = getattr(self, "_last", None)
+        if last is not None:
+            fl = self.force_loop
+            fl.command, fl.table_accel = last[0], self._ag.item(last[1])
+
+    def peak_outside_stroke(self) -> float:
+        """The hydraulic actuator's largest stroke outside the cylinder so far [m]."""
+        return self.X.item(X_HPEAKOUT)
