@@ -177,14 +177,12 @@ _BIG = 1 << 40   # the shape of a view whose length the kernel does not need (no
 
 @numba.njit(cache=True)
 def _floor_velocity(qvel, vt, v0, n):
-    """``qvel[vt] + qvel[v0:v0 + n].sum()`` summed as NumPy's ``add.reduce`` sums up to 9
-    elements (the first, plus the others added left to right from 0.0)."""
-    if n == 1:
-        return qvel[vt] + qvel[v0]
-    rest = 0.0
+    """``qvel[vt] + qvel[v0:v0 + n].sum()`` summed as NumPy sums fewer than 8 elements
+    (left to right; from 8 on it sums pairwise, which the compiled path does not cover)."""
+    total = qvel[v0]
     for i in range(1, n):
-        rest += qvel[v0 + i]
-    return qvel[vt] + (qvel[v0] + rest)
+        total += qvel[v0 + i]
+    return qvel[vt] + total
 
 
 @numba.njit(cache=True)
@@ -508,8 +506,8 @@ def not_compiled_reason(rig, controller, check=None) -> str | None:
             return "floor-velocity compensation on another velocity"
         if controller.friction and controller.stroke_rate != rig.stroke_rate:
             return "guide friction fed forward from another stroke rate"
-        if rig.n_floors > 8:
-            return "floor-velocity compensation on more than 8 floors"
+        if rig.n_floors > 7:
+            return "floor-velocity compensation on more than 7 floors (numpy's pairwise sum)"
         inner = controller.controller
     if type(inner) is PassThrough:
         if inner is not controller:

@@ -1,0 +1,144 @@
+"""The compiled force loop (sstt_mj.coupling.compiled) against the Python path, to the bit.
+
+Each case runs the same configuration twice, once with ``SSTT_PYTHON_LOOP=1`` (the Python
+force loop: ForceLoop.step, the rig's and the actuator's own step methods) and once
+compiled, and compares every history with ``np.array_equal`` (no tolerance: the compiled
+path does the same floating-point operations in the same order, the state-space products
+through the very BLAS routine numpy.dot calls), the rig's report (end-stop events, MuJoCo
+warnings) and the actuator's and the controller's states and counters after the run.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sstt_mj.assemble import build_loop, building_from, physics_samples, prepare_motion
+from sstt_mj.config import RunConfig
+from sstt_mj.coupling import compiled
+from sstt_mj.coupling.loop import UnstableRunError
+
+DURATION_S = 2.0
+
+
+def _run(cfg: RunConfig, python: bool, monkeypatch):
+    if python:
+        monkeypatch.setenv(compiled.ENV_PYTHON_LOOP, "1")
+    else:
+        monkeypatch.delenv(compiled.ENV_PYTHON_LOOP, raising=False)
+    loop = build_loop(cfg, building_from(cfg))
+    motion, _ = prepare_motion(cfg)
+    it = cfg.integration
+    ag = physics_samples(motion, it.dt_s, it.substeps)
+    covered = compiled.not_compiled_reason(loop.rig, loop.controller) is None
+    try:
+        H, why = loop.run(ag, it.dt_s), None
+    except UnstableRunError as exc:
+        H, why = exc.histories, exc.detail
+    return loop, H, why, covered
+
+
+def _state(obj) -> dict:
+    """The plain-number and array attributes of a part (its state and counters)."""
+    out = {}
+    for k, v in vars(obj).items():
+        if isinstance(v, (bool, int, float, list)):
+            out[k] = v
+        elif isinstance(v, np.ndarray):
+            out[k] = v.tolist()
+    return out
+
+
+def _same(cfg: RunConfig, monkeypatch):
+    lp, Hp, why_p, covered_p = _run(cfg, True, monkeypatch)
+    lc, Hc, why_c, covered_c = _run(cfg, False, monkeypatch)
+    assert not covered_p and covered_c   # the two paths really were the two paths
+    assert why_p == why_c
+    a, b = Hp.as_arrays(), Hc.as_arrays()
+    bad = [k for k in a if not np.array_equal(a[k], b[k], equal_nan=True)]
+    assert not bad, f"histories differ: {bad}"
+    if hasattr(lp.rig, "report"):
+        assert lp.rig.report() == lc.rig.report()
+    assert _state(lp.rig.actuator) == _state(lc.rig.actuator)
+    ctrl_p, ctrl_c = lp.controller, lc.controller
+    assert ctrl_p.saturated_samples == ctrl_c.saturated_samples
+    assert lp.force_loop.command == lc.force_loop.command
+    return lp, Hc
+
+
+def _cfg(**kw) -> RunConfig:
+    return RunConfig().replace(motion={"duration_s": DURATION_S}, **kw)
+
+
+def test_mujoco_transfer_function(monkeypatch):
+    _same(_cfg(rig={"kind": "mujoco", "end_stops": False}), monkeypatch)
+
+
+def test_mujoco_transfer_function_noise_stops_servo_delay(monkeypatch):
+    """Noise on every sensor (the rig's seeded generator), a 1 mm stroke so the end stops
+    are hit, the servo table, a command delay and a force clamp that bites."""
+    lp, H = _same(_cfg(rig={"kind": "mujoco", "end_stops": True, "table": "servo",
+                            "force_noise_rms_n": 5.0, "accel_noise_rms_m_s2": 0.02,
+                            "displacement_noise_rms_m": 1e-5},
+                       cms={"stroke_limit_m": 0.001},
+                       actuator={"added_delay_s": 0.001, "force_capacity_n": 300.0}),
+                  monkeypatch)
+    assert lp.rig.report()["end_stop_hits"] >= 2   # the bookkeeping was exercised
+    assert lp.rig.actuator.clamped_samples > 0
+
+
+def test_mujoco_hydraulic_floor_velocity_mount(monkeypatch):
+    """The hydraulic actuator with the floor-velocity compensation and guide friction fed
+    forward, on a flexible mount with the load cell there, with noise."""
+    _same(_cfg(rig={"kind": "mujoco", "end_stops": False, "mount_stiffness_n_per_m": 2e7,
+                    "load_cell": "mount", "force_noise_rms_n": 5.0},
+               actuator={"model": "hydraulic"},
+               compensator={"interaction": "floor-velocity", "guide_friction_n_s_m": 500.0}),
+          monkeypatch)
+
+
+def test_mujoco_hydraulic_stops_rod_cell(monkeypatch):
+    """The hydraulic actuator's rod load cell, end stops hit, a spool delay, Coulomb
+    friction, the spool saturated and the pressures clipped."""
+    lp, _ = _same(_cfg(rig={"kind": "mujoco", "end_stops": True},
+                       cms={"stroke_limit_m": 0.002},
+                       actuator={"model": "hydraulic", "seal_friction_n": 50.0,
+                                 "hydraulic": {"spool_delay_s": 0.0005,
+                                               "spool_limit": 0.05}}),
+                  monkeypatch)
+    assert lp.rig.report()["end_stop_hits"] >= 1
+
+
+def test_twin(monkeypatch):
+    _same(_cfg(rig={"kind": "twin"}), monkeypatch)
+
+
+def test_python_path_kept_where_not_covered(monkeypatch):
+    monkeypatch.delenv(compiled.ENV_PYTHON_LOOP, raising=False)
+    cfg = _cfg(rig={"kind": "mujoco"}, actuator={"seal_friction_n": 20.0})
+    loop = build_loop(cfg, building_from(cfg))
+    assert "friction" in compiled.not_compiled_reason(loop.rig, loop.controller)
+    loop = build_loop(_cfg(rig={"kind": "mujoco"}), building_from(_cfg()))
+    assert compiled.not_compiled_reason(loop.rig, loop.controller) is None
+    assert "check" in compiled.not_compiled_reason(loop.rig, loop.controller, check=print)
+
+    class Mine:
+        def reset(self):
+            pass
+
+        def step(self, reference, measurement):
+            return 0.0
+    assert "Python class" in compiled.not_compiled_reason(loop.rig, Mine())
+    monkeypatch.setenv(compiled.ENV_PYTHON_LOOP, "1")
+    assert compiled.ENV_PYTHON_LOOP in compiled.not_compiled_reason(loop.rig, loop.controller)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 5, 7])
+def test_floor_velocity_sum_is_numpys(n):
+    """The separation velocity summed as numpy sums the story rates (association matters
+    in the last bit: values chosen so that it does)."""
+    rng = np.random.default_rng(n)
+    for _ in range(200):
+        qvel = rng.standard_normal(n + 2) * 10.0 ** rng.integers(-8, 8, n + 2)
+        want = float(qvel[0] + qvel[1:n + 1].sum())
+        assert compiled._floor_velocity(qvel, 0, 1, n) == want
