@@ -351,7 +351,11 @@ def in_situ_loop(cfg: RunConfig):
 
     if cfg.actuator.model != "hydraulic":
         return closed_loop_tf(plant_model(cfg), controller_model(cfg))
-    T = ct.ss2tf(linear_test(cfg, computational=False, output="cell",
+    # the force on the floor is what the compensator must put there without lag; without
+    # the guides' friction fed forward it has no DC gain (the guides take a steady force),
+    # which no compensator can invert: then the load cell's loop, as the paper's
+    out = "floor" if cfg.compensator.guide_friction_n_s_m else "cell"
+    T = ct.ss2tf(linear_test(cfg, computational=False, output=out,
                              design=True)).minreal(1e-6)
     return ct.tf(T.num[0][0], T.den[0][0])
 
