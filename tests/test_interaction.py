@@ -180,13 +180,20 @@ def test_the_guide_friction_is_fed_forward_into_the_reference():
     assert "guide friction" in ctrl.name
 
 
-def test_the_in_situ_loop_is_the_measured_closed_loop_of_the_rig():
+# (With the guides' friction fed forward the in-situ loop is the reference-to-floor-force
+# one; on the free floor alone that loop grows (the 'guides' case above: +0.9 /s), so no
+# steady sine exists to measure; only the substructured test, which is stable, runs it.)
+@pytest.mark.parametrize("guides", [False], ids=["load cell"])
+def test_the_in_situ_loop_is_the_measured_closed_loop_of_the_rig(guides):
     """design_loop = "in-situ": the compensators' closed loop from the linear analysis
-    against the rig's own reference-to-load-cell response at 2.5 Hz (a sine, steady)."""
-    cfg = RunConfig().replace(**HYDRAULIC, cms={"mass_kg": 140.0},
-                              compensator={"interaction": "floor-velocity",
-                                           "interaction_fraction": 0.6})
+    against the rig's own response at 2.5 Hz (a sine, steady): reference to load cell, or,
+    with the guides' friction fed forward, reference to the force on the floor."""
+    comp = {"interaction": "floor-velocity", "interaction_fraction": 0.6}
+    if guides:
+        comp["guide_friction_n_s_m"] = GUIDES["guide_friction_n_s_m"]
+    cfg = RunConfig().replace(**HYDRAULIC, cms={"mass_kg": 140.0}, compensator=comp)
     T = assemble.in_situ_loop(cfg)
+    measure = "floor_force" if guides else "load_cell"
     loop = assemble.build_loop(cfg, assemble.building_from(cfg))
     fl = ForceLoop(loop.rig, loop.controller)
     fl.reset(0.0)
@@ -197,7 +204,7 @@ def test_the_in_situ_loop_is_the_measured_closed_loop_of_the_rig():
     y = np.zeros(n + 1)
     for k in range(n):
         fl.step(r[k], (0.0,))
-        y[k + 1] = loop.rig.load_cell()
+        y[k + 1] = getattr(loop.rig, measure)()
     keep = t >= 3.0
     X = np.column_stack([np.sin(2 * np.pi * f0 * t[keep]), np.cos(2 * np.pi * f0 * t[keep]),
                          np.ones(keep.sum()), t[keep]])
