@@ -173,7 +173,8 @@ def hydraulic_bench_block() -> str:
 
 def perturbed_block(chichi) -> str:
     """``sstt sweep examples/sweep_perturbed_hydraulic.toml`` (20 perturbed hydraulic
-    plants x 4 compensators, the in-stroke case; resumes ``runs/readme_perturbed``): the
+    plants x 4 compensators, the in-stroke case; reuses a finished
+    ``runs/readme_perturbed``): the
     distribution of the top-floor error and J1-J3 per compensator, the driver of the
     worst outcomes, the box plot."""
     import json
@@ -184,8 +185,11 @@ def perturbed_block(chichi) -> str:
     if chichi is None:
         return "(needs ../shared/ground_motions/RSN1505_CHICHI_TCU068-E.AT2)"
     out = ROOT / "runs" / "readme_perturbed"
-    run_sweep(ROOT / "examples" / "sweep_perturbed_hydraulic.toml", out, progress=False,
-              log=lambda *a, **k: None)
+    spec = ROOT / "examples" / "sweep_perturbed_hydraulic.toml"
+    # a finished study is reused (it takes about half an hour on two cores): delete
+    # runs/readme_perturbed to measure it again
+    if not (out / "distribution.json").exists():
+        run_sweep(spec, out, progress=False, log=lambda *a, **k: None)
     data = json.loads((out / "distribution.json").read_text())
     images = ROOT / "docs" / "images"
     images.mkdir(parents=True, exist_ok=True)
