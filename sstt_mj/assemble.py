@@ -9,6 +9,7 @@ reference, summarise.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -100,28 +101,106 @@ def computational_summary(cfg: RunConfig, building: ShearBuilding) -> dict:
                                                    if upper else "")}
 
 
-def prepare_motion(cfg: RunConfig) -> tuple[GroundMotion, float]:
-    """Load, baseline-correct, high-pass, scale and then trim the configured motion.
+ARIAS_WARN_PERCENT = 50.0
+"""A window holding less than this share of the record's Arias intensity is warned about
+(in ``report.md`` and on stderr): it misses most of the record's energy."""
 
-    Returns the processed record (at its own sampling) and the scale factor applied.
-    """
+
+@dataclass(frozen=True)
+class PreparedMotion:
+    """The motion a run plays: ``motion`` (the window, scaled), the ``scale_factor`` applied
+    and ``window``, the summary's ``motion.window`` (where the window is in the record, its
+    share of the record's Arias intensity, the target and what it is the PGA of, and a
+    ``warning`` when the share is below :data:`ARIAS_WARN_PERCENT`)."""
+
+    motion: GroundMotion
+    scale_factor: float
+    window: dict
+
+
+def prepared_motion(cfg: RunConfig) -> PreparedMotion:
+    """Load, baseline-correct and high-pass the configured record (all of it), cut its window
+    (``motion.start_s``/``duration_s`` or ``motion.window``), then scale it so the window's PGA
+    is ``motion.target_pga_g`` (``motion.pga_of = "record"``: the whole record's, the scale of a
+    configuration of before ``sstt_mj.config/2``). With no window this is the record scaled as a
+    whole, exactly as before windows existed (the paper case's numbers)."""
+    from sstt_mj.config import arias_percents
+    from sstt_mj.motion.records import find_record, is_bare_name
+
     m = cfg.motion
     if m.file:
-        motion = load_motion(Path(m.file).expanduser(), units=m.units or None,
-                             max_samples=m.max_samples)
+        path = Path(m.file).expanduser()
+        if is_bare_name(m.file) and not path.exists():   # a configuration built in code
+            path = find_record(m.file, ("the current folder", Path.cwd()), m.records_dir)
+        motion = load_motion(path, units=m.units or None, max_samples=m.max_samples)
     else:
         motion = default_motion()
     if m.baseline_order >= 0:
         motion = motion.baseline_corrected(m.baseline_order)
     if m.highpass_hz:
         motion = motion.highpassed(m.highpass_hz)
+    record = motion
+    if m.window:
+        start, end = record.arias_window(*arias_percents(m.window))
+        kind = m.window
+    elif m.start_s or m.duration_s:
+        start = m.start_s
+        end = m.start_s + m.duration_s if m.duration_s else record.duration
+        kind = "start/duration"
+        if start >= record.duration:
+            raise ConfigError(f"motion.start_s: {start:g} s is not inside the record "
+                              f"{record.source}, which lasts {record.duration:g} s")
+    else:
+        start, end, kind = 0.0, record.duration, "whole record"
     factor = 1.0
-    if m.target_pga_g:
-        motion, factor = motion.scaled_to_pga(m.target_pga_g)
-    if m.duration_s:  # after scaling: the first seconds of the same scaled record
-        motion = motion.trimmed(m.duration_s)
+    if m.target_pga_g and (m.pga_of == "record" or kind == "whole record"):
+        motion, factor = record.scaled_to_pga(m.target_pga_g)
+        if kind != "whole record":
+            motion = motion.windowed(start, end)
+    else:
+        motion = record.windowed(start, end) if kind != "whole record" else record
+        if m.target_pga_g:
+            motion, factor = motion.scaled_to_pga(m.target_pga_g)
+    # the window's first and last samples in the record (those GroundMotion.windowed keeps)
+    k0 = 0 if kind == "whole record" else int(math.ceil(start / record.dt - 1e-9))
+    k1 = k0 + motion.npts - 1
+    start = k0 * record.dt
+    ia = record.arias_intensity()
+    share = 100.0 * (ia[k1] - ia[k0]) / ia[-1] if ia[-1] > 0 else 100.0
+    window = {"kind": kind, "start_s": start, "end_s": k1 * record.dt,
+              "record_duration_s": record.duration, "arias_percent": share,
+              "record_arias_m_s": float(ia[-1]), "pga_of": m.pga_of,
+              "target_pga_g": m.target_pga_g}
+    if share < ARIAS_WARN_PERCENT:
+        window["warning"] = (
+            f"the window {start:g}-{k1 * record.dt:g} s of {record.name} holds "
+            f"{share:.3g} % of the record's Arias intensity (less than "
+            f"{ARIAS_WARN_PERCENT:g} %): it misses most of the shaking; "
+            "motion.window = 'arias-5-95' (--window arias-5-95) runs the strong motion")
     check_run_length(cfg, motion.duration, f"motion {motion.source}")  # the steps guard
-    return motion, factor
+    return PreparedMotion(motion, factor, window)
+
+
+def prepare_motion(cfg: RunConfig) -> tuple[GroundMotion, float]:
+    """The motion a run plays and its scale factor (:func:`prepared_motion`)."""
+    p = prepared_motion(cfg)
+    return p.motion, p.scale_factor
+
+
+def window_words(summary_motion: dict) -> str:
+    """The window, the scale factor and the PGA reached of a summary's ``motion``, in words."""
+    w = summary_motion.get("window")
+    if not w:
+        return ""
+    where = ("the whole record" if w["kind"] == "whole record" else
+             f"the window {w['start_s']:g}-{w['end_s']:g} s of the record's "
+             f"{w['record_duration_s']:g} s"
+             + (f" ({w['kind']} of its Arias intensity)" if w["kind"].startswith("arias") else ""))
+    target = (f"scaled by {summary_motion['scale_factor']:.6g} to a target PGA of "
+              f"{w['target_pga_g']:g} g (of the {w['pga_of']})" if w["target_pga_g"]
+              else "at its own scale")
+    return (f"Motion played: {where}, holding {w['arias_percent']:.3g} % of its Arias "
+            f"intensity, {target}; PGA reached {summary_motion['pga_g']:.4g} g.")
 
 
 def physics_samples(motion: GroundMotion, dt: float, substeps: int) -> np.ndarray:
@@ -519,7 +598,8 @@ def run(cfg: RunConfig, progress=None, keep_unstable: bool = False,
     from sstt_mj.outputs import status as run_status
 
     building = building_from(cfg)
-    motion, factor = prepare_motion(cfg)
+    prepared = prepared_motion(cfg)
+    motion, factor = prepared.motion, prepared.scale_factor
     it = cfg.integration
     ag_fast = physics_samples(motion, it.dt_s, it.substeps)
     loop = build_loop(cfg, building)
@@ -543,7 +623,8 @@ def run(cfg: RunConfig, progress=None, keep_unstable: bool = False,
     demand = motion.table_demand()
     summary["motion"] = {"name": motion.name, "source": motion.source,
                          "scale_factor": factor, "pga_g": motion.pga_g,
-                         "duration_s": float(H.t[-1]), "table_demand": demand}
+                         "duration_s": float(H.t[-1]), "table_demand": demand,
+                         "window": prepared.window}
     _, zetas, _ = building.modes()
     summary["structure"] = {
         "floor_masses_kg": building.masses.tolist(),

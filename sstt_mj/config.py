@@ -79,8 +79,27 @@ def absolute_path(value: str, base_dir, where: str) -> str:
 
 
 def _resolve_input_paths(data: dict, base_dir) -> dict:
-    """``data`` with the relative :data:`PATH_KEYS` made absolute against ``base_dir``."""
+    """``data`` with the relative :data:`PATH_KEYS` made absolute against ``base_dir``; a
+    ``motion.file`` that is a bare name not in ``base_dir`` is looked for in
+    ``motion.records_dir`` and ``$SSTT_RECORDS`` (:func:`sstt_mj.motion.records.find_record`)."""
     out = dict(data)
+    motion = out.get("motion")
+    if isinstance(motion, dict) and isinstance(motion.get("records_dir"), str) \
+            and motion["records_dir"]:
+        motion = {**motion, "records_dir": absolute_path(motion["records_dir"], base_dir,
+                                                         "motion.records_dir")}
+        out["motion"] = motion
+    if isinstance(motion, dict) and isinstance(motion.get("file"), str):
+        from sstt_mj.motion.records import GroundMotionError, find_record, is_bare_name
+
+        name = motion["file"]
+        if is_bare_name(name) and not (Path(base_dir) / name).exists():
+            try:
+                found = find_record(name, ("the configuration's folder", Path(base_dir)),
+                                    motion.get("records_dir") or "")
+            except GroundMotionError as exc:
+                raise ConfigError(f"motion.file: {exc}") from None
+            out["motion"] = {**motion, "file": str(found)}
     for sec, key in PATH_KEYS:
         values = out.get(sec)
         if isinstance(values, dict) and isinstance(values.get(key), str) and values[key]:
@@ -240,8 +259,22 @@ class MotionConfig:
     """Polynomial baseline correction order 0..3; -1 for none."""
     highpass_hz: float = 0.0
     """Zero-phase Butterworth high-pass corner [Hz]; 0 for none."""
+    start_s: float = 0.0
+    """Start of the window of the record that is run [s] (its time origin moves there)."""
     duration_s: float = 0.0
-    """Use only the first seconds of the record; 0 for all of it."""
+    """Length of the window from ``start_s`` [s]; 0 for the rest of the record. The window is
+    cut after the baseline correction and the high-pass (which see the whole record) and
+    before the scaling, so it reaches ``target_pga_g`` (see ``pga_of``)."""
+    window: str = ""
+    """A strong-motion window instead of ``start_s``/``duration_s``: ``"arias-5-95"`` (from
+    5 % to 95 % of the record's Arias intensity; any ``"arias-LOW-HIGH"``); empty: none."""
+    pga_of: str = "window"
+    """What ``target_pga_g`` is the PGA of: ``"window"`` (the part that is run) or
+    ``"record"`` (the whole processed record, the window keeping that scale factor: the
+    meaning of ``duration_s`` before ``sstt_mj.config/2``)."""
+    records_dir: str = ""
+    """Folder searched for a ``file`` given as a bare name that is not in the configuration's
+    folder (relative: to that folder), before the folders of ``$SSTT_RECORDS``."""
     max_samples: int = MAX_RECORD_SAMPLES
     """Resource guard: a record file with more samples than this is refused while it is
     read (before its values are held in memory); raise it for a longer record."""
@@ -253,6 +286,32 @@ class MotionConfig:
         _check(-1 <= self.baseline_order <= 3, f"{w}.baseline_order", "must be -1..3")
         _check(self.highpass_hz >= 0, f"{w}.highpass_hz", "must be >= 0")
         _check(self.duration_s >= 0, f"{w}.duration_s", "must be >= 0")
+        _check(self.start_s >= 0, f"{w}.start_s", "must be >= 0")
+        _check(self.pga_of in PGA_OF, f"{w}.pga_of",
+               f"must be one of {', '.join(PGA_OF)}, got {self.pga_of!r}")
+        if self.window:
+            arias_percents(self.window)
+            _check(not (self.start_s or self.duration_s), f"{w}.window",
+                   f"{self.window!r} sets the window itself: give start_s/duration_s "
+                   "(--start/--duration) or window (--window), not both")
+
+
+PGA_OF = ("window", "record")
+"""What ``motion.target_pga_g`` is the PGA of (``motion.pga_of``)."""
+
+
+def arias_percents(window: str) -> tuple[float, float]:
+    """``"arias-5-95"`` -> ``(5.0, 95.0)``; anything else is a ConfigError."""
+    parts = window.split("-")
+    try:
+        ok = len(parts) == 3 and parts[0] == "arias"
+        low, high = (float(parts[1]), float(parts[2])) if ok else (0.0, 0.0)
+    except ValueError:
+        ok = False
+    _check(ok and 0.0 <= low < high <= 100.0, "motion.window",
+           f"{window!r} is not a window: write 'arias-LOW-HIGH' in % of the Arias "
+           "intensity with 0 <= LOW < HIGH <= 100, e.g. 'arias-5-95'")
+    return low, high
 
 
 @dataclass(frozen=True)
@@ -842,7 +901,7 @@ class RunConfig:
 
     def to_toml(self) -> str:
         return ("# sstt_mj run configuration (re-run with: sstt run --config THIS_FILE)\n"
-                + tomli_w.dumps(self.to_dict()))
+                + tomli_w.dumps({"schema": CONFIG_SCHEMA, **self.to_dict()}))
 
     def save(self, path) -> Path:
         path = Path(path)
@@ -853,6 +912,11 @@ class RunConfig:
     def from_dict(cls, data: dict, where: str = "config") -> "RunConfig":
         sections = {}
         known = {f.name: f.type for f in dataclasses.fields(cls)}
+        data = dict(data)
+        schema = data.pop("schema", CONFIG_SCHEMA)
+        _check(schema == CONFIG_SCHEMA, f"{where}: schema",
+               f"{schema!r} is not {CONFIG_SCHEMA!r}, the layout this sstt_mj reads (a file "
+               "written by another version of sstt_mj: use that version, or write it anew)")
         data = _resolve_aliases(data, where)
         for name, values in data.items():
             _check(name in known, f"{where}: [{name}]",
@@ -867,7 +931,9 @@ class RunConfig:
 
     @classmethod
     def load(cls, path) -> "RunConfig":
-        data = read_toml(path)
+        """The configuration file ``path``; one without ``schema`` (written before
+        ``sstt_mj.config/2``) is migrated by :func:`migrate_config`."""
+        data = migrate_config(read_toml(path))
         try:
             data = resolve_paths(data, Path(path).resolve().parent)
         except ConfigError as exc:
@@ -883,6 +949,27 @@ class RunConfig:
                 sec, key = canonical_key(name, key)
                 data[sec][key] = value
         return RunConfig.from_dict(data, where="override")
+
+
+CONFIG_SCHEMA = "sstt_mj.config/2"
+"""Version of the configuration's layout, the top-level ``schema`` key of ``config.toml``
+(named like ``summary.json``'s ``sstt_mj.summary/2``). ``/2``: ``motion.duration_s`` is a window
+cut before the scaling (with ``motion.start_s``, ``motion.window``, ``motion.pga_of``). A file
+without it is ``/1`` and is migrated (:func:`migrate_config`); another value is refused."""
+
+
+def migrate_config(data: dict) -> dict:
+    """A configuration file's sections read as ``sstt_mj.config/2``. Without ``schema``
+    (``/1``), ``motion.duration_s`` kept the first seconds of the record scaled as a whole;
+    such a file gets ``motion.pga_of = "record"``, which is that run again, bit for bit
+    (docs/records.md). Nothing else changed meaning."""
+    if "schema" in data:
+        return data
+    data = {**data, "schema": CONFIG_SCHEMA}
+    motion = data.get("motion")
+    if isinstance(motion, dict) and motion.get("duration_s") and "pga_of" not in motion:
+        data["motion"] = {**motion, "pga_of": "record"}
+    return data
 
 
 _SECTIONS = {"structure": StructureConfig, "motion": MotionConfig,

@@ -50,9 +50,11 @@ def test_options_reach_the_configuration(tmp_path):
     text = (out / "config.toml").read_text()
     assert "floors = 4" in text and "split_floor = 1" in text and 'model = "ideal"' in text
     s = json.loads((out / "summary.json").read_text())
-    # the whole record is scaled to 0.3 g, then its first 2 s are run
+    # the first 2 s of the record are cut, then scaled so that they reach 0.3 g
     from sstt_mj.motion.synthetic import default_motion
-    assert s["motion"]["scale_factor"] == pytest.approx(0.3 / default_motion().pga_g, rel=1e-12)
+    first = default_motion().trimmed(2.0)
+    assert s["motion"]["scale_factor"] == pytest.approx(0.3 / first.pga_g, rel=1e-12)
+    assert s["motion"]["pga_g"] == pytest.approx(0.3, rel=1e-12)
 
 
 @pytest.mark.parametrize("args, message", [

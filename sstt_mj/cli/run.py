@@ -14,10 +14,19 @@ def register(subparsers) -> None:
     r = subparsers.add_parser("run", help="run a substructured test (default: the paper case "
                                           "on the embedded motion)")
     r.add_argument("--config", type=Path, help="TOML configuration (e.g. a run's config.toml)")
-    r.add_argument("--motion", help="ground motion file: PEER .AT2, two-column or .csv")
+    r.add_argument("--motion", help="ground motion file: PEER .AT2, two-column or .csv; a "
+                                    "bare name not in the current folder is looked for in "
+                                    "motion.records_dir and $SSTT_RECORDS")
     r.add_argument("--units", help="units of a two-column/CSV motion (g, m/s2, cm/s2, mm/s2)")
     r.add_argument("--pga", type=float, help="target PGA [g]; 0 keeps the record's scale")
-    r.add_argument("--duration", type=float, help="use only the first seconds of the record")
+    r.add_argument("--start", type=float, metavar="S",
+                   help="start of the window of the record that is run [s]")
+    r.add_argument("--duration", type=float, metavar="S",
+                   help="length of the window [s] (from --start); cut before the scaling, "
+                        "so the window reaches --pga")
+    r.add_argument("--window", metavar="arias-LOW-HIGH",
+                   help="strong-motion window instead of --start/--duration, e.g. "
+                        "arias-5-95 (5-95 %% of the record's Arias intensity)")
     r.add_argument("--highpass", type=float, help="high-pass corner of the record [Hz]")
     r.add_argument("--baseline", type=int, help="baseline-correction polynomial order")
     r.add_argument("--floors", type=int, help="number of floors n")
@@ -66,10 +75,12 @@ def config_from_args(a) -> RunConfig:
         if value is not None:
             over.setdefault(section, {})[key] = value
 
-    put("motion", "file", a.motion and str(Path(a.motion).expanduser().resolve()))
+    put("motion", "file", a.motion and motion_path(a.motion, cfg.motion.records_dir))
+    put("motion", "start_s", a.start)
     put("motion", "units", a.units)
     put("motion", "target_pga_g", a.pga)
     put("motion", "duration_s", a.duration)
+    put("motion", "window", a.window)
     put("motion", "highpass_hz", a.highpass)
     put("motion", "baseline_order", a.baseline)
     put("structure", "floors", a.floors)
@@ -84,6 +95,17 @@ def config_from_args(a) -> RunConfig:
     put("compensator", "kind", a.compensator)
     put("actuator", "added_delay_s", a.added_delay)
     return cfg.replace(**over) if over else cfg
+
+
+def motion_path(value: str, records_dir: str = "") -> str:
+    """``--motion``'s file as an absolute path: relative to the current folder, or, for a
+    bare name that is not there, found in ``records_dir`` or ``$SSTT_RECORDS``
+    (:func:`sstt_mj.motion.records.find_record`, whose error names every place)."""
+    from sstt_mj.motion.records import find_record, is_bare_name
+
+    if is_bare_name(value) and not Path(value).exists():
+        return str(find_record(value, ("the current folder", Path.cwd()), records_dir))
+    return str(Path(value).expanduser().resolve())
 
 
 def _default_out(cfg: RunConfig) -> Path:
@@ -108,7 +130,14 @@ def cmd_run(a) -> int:
 
     check_rate(a.drive_rate, cfg.integration.dt_s / cfg.integration.substeps)
     out = a.out or _default_out(cfg)
-    motion, _ = assemble.prepare_motion(cfg)
+    prepared = assemble.prepared_motion(cfg)
+    motion = prepared.motion
+    if "warning" in prepared.window:
+        print(f"sstt run: warning: {prepared.window['warning']}", file=sys.stderr)
+    if cfg.motion.pga_of == "record" and (cfg.motion.start_s or cfg.motion.duration_s):
+        print("sstt run: note: motion.pga_of = 'record': the window keeps the scale factor "
+              "of the whole record (a configuration without schema = "
+              "'sstt_mj.config/2' reads motion.duration_s so)", file=sys.stderr)
     assemble.building_from(cfg)   # configuration errors before the folder is touched
     run_folder.prepare(out, overwrite=a.overwrite, config=cfg)
     steps = int(motion.duration / cfg.integration.dt_s)

@@ -13,11 +13,21 @@ Guards: a file holding more than ``max_samples`` samples (default
 memory; a CSV file's acceleration column must say what it is and its units, or the caller
 must give the units (nothing is assumed); numbers are plain decimal or exponent notation
 (Python's ``1_000`` is refused).
+
+Where records are found: a bare file name (``RSN1505_CHICHI_TCU068-E.AT2``, no folder in it)
+that is not in the folder it is relative to is looked for in ``motion.records_dir`` and then
+in each folder of the environment variable ``SSTT_RECORDS`` (:func:`find_record`; the
+records are PEER NGA-West2's, which sstt_mj does not ship: docs/records.md).
+
+Windows of a record: :meth:`GroundMotion.windowed` cuts ``[start, end]`` and moves its time
+origin to 0; :meth:`GroundMotion.arias_intensity` and :meth:`GroundMotion.arias_window` give
+the energy of a record and its strong-motion window (e.g. 5-95 % of the Arias intensity).
 """
 
 from __future__ import annotations
 
 import math
+import os
 import re
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -30,7 +40,10 @@ from sstt_mj.units import G
 __all__ = [
     "GroundMotion",
     "GroundMotionError",
+    "RECORDS_ENV",
+    "find_record",
     "integrate_from_rest",
+    "is_bare_name",
     "load_motion",
     "read_at2",
     "read_csv",
@@ -245,6 +258,47 @@ class GroundMotion:
             return self
         return self._derived(f"trimmed to {t_end:g} s", accel=self.accel[:n])
 
+    def windowed(self, start_s: float, end_s: float) -> GroundMotion:
+        """The samples with ``start_s <= k * dt <= end_s`` (s, 1e-9 of a step of slack),
+        time origin moved to the first of them; at least two must remain. ``(0, t)`` is
+        :meth:`trimmed` ``(t)``; a window covering the record returns ``self``."""
+        start_s, end_s = float(start_s), float(end_s)
+        if not (math.isfinite(start_s) and math.isfinite(end_s) and 0.0 <= start_s < end_s):
+            raise _err(self.source, f"window [{start_s!r}, {end_s!r}] s must be finite with "
+                                    "0 <= start < end")
+        first = int(math.ceil(start_s / self.dt - 1e-9))
+        last = min(self.npts - 1, int(math.floor(end_s / self.dt + 1e-9)))
+        if last - first < 1:
+            raise _err(self.source, f"record {self.name!r} lasts {self.duration:g} s: the "
+                                    f"window {start_s:g}-{end_s:g} s holds fewer than 2 of "
+                                    "its samples")
+        if first == 0 and last == self.npts - 1:
+            return self
+        return self._derived(f"window {first * self.dt:g}-{last * self.dt:g} s",
+                             accel=self.accel[first:last + 1])
+
+    def arias_intensity(self) -> np.ndarray:
+        """Cumulative Arias intensity ``pi / (2 g) * integral_0^t a^2 dt`` in m/s, by the
+        trapezoidal rule, shape (npts,), from 0."""
+        return (math.pi / (2.0 * G)) * integrate.cumulative_trapezoid(
+            self.accel ** 2, dx=self.dt, initial=0.0)
+
+    def arias_window(self, low_percent: float = 5.0, high_percent: float = 95.0
+                     ) -> tuple[float, float]:
+        """The strong-motion window ``(t_low, t_high)`` [s]: the first sample times at which
+        the cumulative Arias intensity reaches ``low_percent`` and ``high_percent`` of its
+        total (Trifunac and Brady's significant duration for 5-95)."""
+        if not 0.0 <= low_percent < high_percent <= 100.0:
+            raise _err(self.source, f"Arias window {low_percent!r}-{high_percent!r} % must "
+                                    "have 0 <= low < high <= 100")
+        ia = self.arias_intensity()
+        if ia[-1] == 0.0:
+            raise _err(self.source, f"record {self.name!r} is all zeros: it has no Arias window")
+        frac = ia / ia[-1]
+        k0 = int(np.searchsorted(frac, low_percent / 100.0 * (1.0 - 1e-12)))
+        k1 = int(np.searchsorted(frac, high_percent / 100.0 * (1.0 - 1e-12)))
+        return k0 * self.dt, min(k1, self.npts - 1) * self.dt
+
     def baseline_corrected(self, order: int = 1) -> GroundMotion:
         """Polynomial baseline correction of the velocity.
 
@@ -318,6 +372,45 @@ class GroundMotion:
             "peak_displacement_m": float(np.max(np.abs(disp))),
             "displacement_range_m": float(np.max(disp) - np.min(disp)),
         }
+
+
+# --- where records are ---------------------------------------------------------------------
+RECORDS_ENV = "SSTT_RECORDS"
+"""Environment variable: folders (``os.pathsep``-separated) searched for a record given by
+its bare file name, after ``motion.records_dir``."""
+PEER_URL = "https://ngawest2.berkeley.edu"
+
+
+def is_bare_name(value: str | Path) -> bool:
+    """A file name with no folder in it (``X.AT2``, not ``./X.AT2``, ``~/X.AT2`` or ``a/X.AT2``)."""
+    text = str(value)
+    return bool(text) and Path(text).name == text and not text.startswith("~") \
+        and text not in (".", "..") and "/" not in text and os.sep not in text
+
+
+def find_record(name: str, here: tuple[str, Path], records_dir: str = "",
+                environ=None) -> Path:
+    """Where the record ``name`` (a bare file name) is: in ``here`` (``(label, folder)``:
+    the configuration's folder or the current one), else in ``records_dir``
+    (``motion.records_dir``), else in each folder of ``$SSTT_RECORDS`` (``environ``, default
+    ``os.environ``); the first that holds it, as an absolute path. Found nowhere: a
+    GroundMotionError naming every place looked in and where the records come from."""
+    environ = os.environ if environ is None else environ
+    places = [here]
+    if records_dir:
+        places.append(("motion.records_dir", Path(records_dir).expanduser()))
+    env = environ.get(RECORDS_ENV, "")
+    places += [(f"${RECORDS_ENV}", Path(p).expanduser()) for p in env.split(os.pathsep) if p]
+    for _, folder in places:
+        path = Path(folder) / name
+        if path.is_file():
+            return path.resolve()
+    looked = "; ".join(f"{label} {Path(folder) / name}" for label, folder in places)
+    unset = "" if env else f"; ${RECORDS_ENV} is not set"
+    raise GroundMotionError(
+        f"{name}: record not found (looked in: {looked}{unset}). PEER NGA-West2 records "
+        f"come from {PEER_URL} (free account; docs/records.md): put the .AT2 files in a "
+        f"folder and set {RECORDS_ENV}=FOLDER or motion.records_dir, or give the file's path")
 
 
 # --- readers -----------------------------------------------------------------------------
