@@ -62,6 +62,9 @@ def warnings(cfg, summary: dict) -> list[str]:
         if value is not None and value > COMPATIBILITY_WARN_PERCENT:
             out.append(f"Compatibility error '{name.replace('_', ' ')}' is {value:.2f} % "
                        f"(above {COMPATIBILITY_WARN_PERCENT:g} %).")
+    window = summary["motion"].get("window") or {}
+    if window.get("warning"):
+        out.append(f"The motion's window: {window['warning']}.")
     demand = summary["motion"]["table_demand"]["peak_displacement_m"]
     if demand > 0.25:
         out.append(f"The motion asks the table for {demand * 1e3:.0f} mm of displacement; "
@@ -104,7 +107,10 @@ def describe_config(cfg) -> str:
 def write_report(cfg, summary: dict, folder) -> Path:
     """Write ``report.md`` into ``folder``; it links the figures that are there."""
     folder = Path(folder)
-    lines = ["# sstt_mj run report", "", describe_config(cfg), ""]
+    from sstt_mj.assemble import window_words
+
+    lines = ["# sstt_mj run report", "", describe_config(cfg), "",
+             window_words(summary["motion"]), ""]
     warn = warnings(cfg, summary)
     lines += ["## Warnings", ""] + ([f"- {w}" for w in warn] if warn else ["None."]) + [""]
     lines += ["## Summary", "", "```", summary_table(summary), "```", ""]

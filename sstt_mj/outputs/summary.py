@@ -23,7 +23,9 @@ def summary_table(summary: dict) -> str:
         rows.append(("status", summary["status"]))
     rows += [
         ("motion", f"{m['name']} x {m['scale_factor']:.4f} (PGA {m['pga_g']:.3f} g, "
-                   f"{m['duration_s']:.1f} s)"),
+                   f"{m['duration_s']:.1f} s"
+                   + (f" from {m['window']['start_s']:g} s" if m.get("window", {}).get(
+                       "start_s") else "") + ")"),
         ("top-floor RMS error, displacement", f"{top['displacement']:.3f} %"),
         ("top-floor RMS error, velocity", f"{top['velocity']:.3f} %"),
         ("top-floor RMS error, acceleration", f"{top['acceleration']:.3f} %"),
