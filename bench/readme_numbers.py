@@ -265,6 +265,16 @@ def plan_block(chichi):
     return "\n\n".join(out)
 
 
+def speed_block(chichi):
+    """bench/bench_compiled.py: the compiled force loop's ratios to bare MuJoCo, the twin's
+    to the entire structure, and the compile paid once (issue 16), measured in one process."""
+    cmd = [sys.executable, str(ROOT / "bench" / "bench_compiled.py")]
+    if chichi is not None:
+        cmd.append(str(chichi))
+    text = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+    return "```\n$ python bench/bench_compiled.py\n" + text.rstrip() + "\n```"
+
+
 def replace_block(text: str, name: str, body: str) -> str:
     pat = re.compile(rf"(<!-- numbers:{name} -->\n).*?(<!-- /numbers:{name} -->)", re.S)
     if not pat.search(text):
@@ -290,6 +300,7 @@ def main():
     from hydraulic_numbers import blocks as hydraulic_blocks
 
     makers.update(hydraulic_blocks(chichi))
+    makers["speed"] = lambda: speed_block(chichi)   # bench/bench_compiled.py
     names = a.only.split(",") if a.only else list(makers)
     for name in names:  # each block is written as soon as it is measured
         body = makers[name]()

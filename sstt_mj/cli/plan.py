@@ -7,6 +7,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from sstt_mj.cli.run import motion_path
 from sstt_mj.config import RunConfig
 
 
@@ -18,7 +19,8 @@ def register(subparsers) -> None:
     p.add_argument("--motion", help="ground motion file: PEER .AT2, two-column or .csv")
     p.add_argument("--units", help="units of a two-column/CSV motion (g, m/s2, cm/s2, mm/s2)")
     p.add_argument("--pga", type=float, help="target PGA [g]; 0 keeps the record's scale")
-    p.add_argument("--duration", type=float, help="use only the first seconds of the record")
+    p.add_argument("--duration", type=float, help="the first seconds of the record, scaled to --pga "
+                                                     "(a window, as sstt run --duration)")
     p.add_argument("--highpass", type=float, help="high-pass corner of the record [Hz]")
     p.add_argument("--mass", type=float, help="controlled mass [kg] (cms.mass_kg)")
     p.add_argument("--margin", type=float, default=0.1,
@@ -42,7 +44,7 @@ def config_from_args(a) -> RunConfig:
     cfg = RunConfig.load(a.config) if a.config else RunConfig()
     over: dict[str, dict] = {}
     for section, key, value in (
-            ("motion", "file", a.motion and str(Path(a.motion).expanduser().resolve())),
+            ("motion", "file", a.motion and motion_path(a.motion, cfg.motion.records_dir)),
             ("motion", "units", a.units), ("motion", "target_pga_g", a.pga),
             ("motion", "duration_s", a.duration), ("motion", "highpass_hz", a.highpass),
             ("cms", "mass_kg", a.mass)):

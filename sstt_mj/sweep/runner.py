@@ -53,7 +53,8 @@ from typing import Any, Iterator
 import pandas as pd
 import tomli_w
 
-from sstt_mj.config import (ALIASES, ConfigError, RunConfig, canonical_key, read_toml,
+from sstt_mj.config import (ALIASES, ConfigError, RunConfig, canonical_key, migrate_config,
+                            read_toml,
                             resolve_paths)
 from sstt_mj.outputs import files as _files
 from sstt_mj.outputs.status import (ERROR, EXIT_ERROR, EXIT_OK, EXIT_STRICT, EXIT_UNSTABLE,
@@ -306,7 +307,7 @@ def load_spec(path, max_points: int | None = None, announce=None) -> Spec:
         bc = Path(data["base_config"]).expanduser()
         bc = bc if bc.is_absolute() else here / bc
         try:
-            bc_data = resolve_paths(read_toml(bc, SweepError), bc.parent)
+            bc_data = resolve_paths(migrate_config(read_toml(bc, SweepError)), bc.parent)
         except SweepError as exc:
             raise SweepError(f"{path}: base_config: {exc}") from None
         if bc_data.get("motion", {}).get("file"):
