@@ -160,6 +160,14 @@ def computational_from(cfg, building, comp_sub=None):
             raise ConfigError("computational.engine: 'opensees' steps with the one-step lag "
                               "of the method; interface.delay_steps = 0 (exact coupling) "
                               "needs the built-in Newmark")
+        upper = [j + 1 for j, p in enumerate(building.yielding) if p is not None and j >= i]
+        if upper and not c.opensees_model and cfg.structure.bouc_wen_integration != \
+                "backward_euler":
+            raise ConfigError(
+                f"structure.bouc_wen_integration: {cfg.structure.bouc_wen_integration!r} "
+                f"with engine = 'opensees' and yielding story {upper[0]} in the computational "
+                "floors: OpenSees' BoucWen material updates z by backward Euler; set "
+                "bouc_wen_integration = 'backward_euler' or engine = 'newmark'")
         return opensees_substructure(cfg, building)
     if c.matrices_file:
         from sstt_mj.structure.matrices import MatrixFileError, check_stability

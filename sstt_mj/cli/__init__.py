@@ -83,10 +83,12 @@ def parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     a = parser().parse_args(argv)
     from controllers.identification import IdentificationError
+    from sstt_mj.structure.bouc_wen import BoucWenConvergenceError
 
     try:
         return a.func(a)
-    except (ConfigError, GroundMotionError, IdentificationError) as exc:
+    except (ConfigError, GroundMotionError, IdentificationError,
+            BoucWenConvergenceError) as exc:   # the last names the story and the step
         print(f"sstt: error: {exc}", file=sys.stderr)
         return 2
     except UnstableRunError as exc:
