@@ -265,6 +265,94 @@ def plan_block(chichi):
     return "\n\n".join(out)
 
 
+def _top(s, nd=2):
+    top = s["rms_error_percent"]["top"]
+    return " / ".join(fmt(top[q], nd) for q in ("displacement", "velocity", "acceleration"))
+
+
+def yielding_block(chichi):
+    """examples/building_yielding.toml (stories 1 and 3 yield) on the twin and the MuJoCo
+    rig: top-floor errors, each yielding story's peak ductility and dissipated energy
+    (summary.json's yielding block), peak stroke, status; the MuJoCo run's hysteresis
+    figure copied to docs/images/."""
+    from sstt_mj.outputs.plots import hysteresis
+
+    example = ROOT / "examples" / "building_yielding.toml"
+    base = RunConfig.load(example)
+    rows = (("twin", {}), ("MuJoCo, end stops removed", {"kind": "mujoco", "end_stops": False}),
+            ("MuJoCo, end stops in place", {"kind": "mujoco"}))
+    lines = ["| rig | top RMS err. disp / vel / acc [%] | peak ductility, story 1 / 3 | "
+             "dissipated energy, story 1 / 3 [J] | peak stroke [mm] (limit +-78) | "
+             "end-stop hits | status |", "|" + "---|" * 7]
+    results = {}
+    for label, rig in rows:
+        r = assemble.run(base.replace(rig=rig), keep_unstable=True)
+        results[label] = r
+        s, y = r.summary, r.summary["yielding"]
+        hits = s.get("rig", {}).get("end_stop_hits")
+        extra = (f" (at t = {s['unstable_at_s']:.2f} s: {s['reason']})"
+                 if s["status"] == "unstable" else "")
+        lines.append(f"| {label} | {_top(s)} | "
+                     + " / ".join(f"{d:.1f}" for d in y["peak_ductility"]) + " | "
+                     + " / ".join(f"{e:.1f}" for e in y["hysteretic_energy_j"]) + " | "
+                     f"{s['stroke']['peak_mm']:.0f} | {'-' if hits is None else hits} | "
+                     f"{s['status']}{extra} |")
+    y = results["twin"].summary["yielding"]
+    lines.append("| entire structure (the reference) | - | "
+                 + " / ".join(f"{d:.1f}" for d in y["entire_peak_ductility"]) + " | "
+                 + " / ".join(f"{e:.1f}" for e in y["entire_hysteretic_energy_j"])
+                 + " | - | - | - |")
+    twin = results["twin"].summary["rms_error_percent"]["top"]
+    rig = results["MuJoCo, end stops removed"].summary["rms_error_percent"]["top"]
+    apart = " / ".join(f"{abs(rig[q] - twin[q]) / twin[q] * 100:.2f}"
+                       for q in ("displacement", "velocity", "acceleration"))
+    images = ROOT / "docs" / "images"
+    images.mkdir(parents=True, exist_ok=True)
+    hysteresis(results["MuJoCo, end stops removed"], images / "hysteresis_yielding.png")
+    d = results["twin"].summary["motion"]["duration_s"]
+    return ("\n".join(lines) + f"\n\n(the first {d:.0f} s of the embedded motion at 0.5 g, "
+            "paper CMS; `sstt run --config examples/building_yielding.toml`, with "
+            "`--rig mujoco --no-end-stops` or `--rig mujoco`. The MuJoCo rig's top-floor "
+            f"errors are {apart} % relative from the twin's.)\n\n"
+            "![force-drift loops of the yielding stories, MuJoCo rig]"
+            "(docs/images/hysteresis_yielding.png)")
+
+
+def opensees_block(chichi):
+    """The paper case and examples/opensees_yielding.toml with [computational] engine =
+    "opensees" beside the built-in Newmark: top-floor errors and the largest difference of
+    the two runs' histories over their peak."""
+    import numpy as np
+
+    motion = {"file": str(chichi)} if chichi is not None else {}
+    mlabel = "TCU068-E, 0.5 g" if chichi is not None else "embedded motion, 0.5 g"
+    yielding = RunConfig.load(ROOT / "examples" / "opensees_yielding.toml")
+    cases = ((f"paper case, {mlabel}", RunConfig().replace(motion=motion),
+              "examples/opensees_paper.toml"),
+             ("yielding stories 1 and 3, embedded motion (20 s), 0.5 g",
+              yielding.replace(computational={"engine": "newmark"}),
+              "examples/opensees_yielding.toml"))
+    lines = ["| case | engine | top RMS err. disp / vel / acc [%] | peak ductility, "
+             "story 1 / 3 | max diff. of u, v, a, base shear [of peak] |",
+             "|" + "---|" * 5]
+    for label, cfg, example in cases:
+        runs = {e: assemble.run(cfg.replace(computational={"engine": e}))
+                for e in ("newmark", "opensees")}
+        diff = max(float(np.max(np.abs(getattr(runs["newmark"].histories, k)
+                                       - getattr(runs["opensees"].histories, k)))
+                         / np.max(np.abs(getattr(runs["newmark"].histories, k))))
+                   for k in ("u", "v", "a_abs", "base_shear"))
+        for e, r in runs.items():
+            s = r.summary
+            duct = (" / ".join(f"{d:.1f}" for d in s["yielding"]["peak_ductility"])
+                    if "yielding" in s else "-")
+            name = "built-in" if e == "newmark" else f"OpenSeesPy, `{example}`"
+            lines.append(f"| {label} | `{s['computational']['engine']}` ({name}) | "
+                         f"{_top(s, 4)} | {duct} | "
+                         f"{'' if e == 'newmark' else f'{diff:.1e}'} |")
+    return "\n".join(lines)
+
+
 def speed_block(chichi):
     """bench/bench_compiled.py: the compiled force loop's ratios to bare MuJoCo, the twin's
     to the entire structure, and the compile paid once (issue 16), measured in one process."""
@@ -287,7 +375,7 @@ def main():
     ap.add_argument("--write", type=Path)
     ap.add_argument("--shared", type=Path, default=ROOT.parent / "shared")
     ap.add_argument("--only", help="comma-separated blocks to re-measure "
-                                   "(results, loop, bench, sweep, compensators, bridge, replay, force, sweep_bench, plan, interaction, in_stroke, force_bases, identify_bases, hydraulic_bench, perturbed); default all")
+                                   "(results, loop, bench, sweep, compensators, bridge, replay, force, sweep_bench, plan, interaction, in_stroke, force_bases, identify_bases, hydraulic_bench, perturbed, yielding, opensees); default all")
     a = ap.parse_args()
     chichi = a.shared / "ground_motions" / "RSN1505_CHICHI_TCU068-E.AT2"
     chichi = chichi if chichi.exists() else None
@@ -295,7 +383,9 @@ def main():
               "bench": lambda: bench_block(chichi), "sweep": sweep_block,
               "compensators": lambda: compensator_block(chichi), "bridge": bridge_block,
               "replay": lambda: replay_block(chichi), "force": force_block,
-              "sweep_bench": sweep_bench_block, "plan": lambda: plan_block(chichi)}
+              "sweep_bench": sweep_bench_block, "plan": lambda: plan_block(chichi),
+              "yielding": lambda: yielding_block(chichi),
+              "opensees": lambda: opensees_block(chichi)}
     sys.path.insert(0, str(ROOT / "bench"))
     from hydraulic_numbers import blocks as hydraulic_blocks
 
