@@ -18,6 +18,7 @@ $(STAMP): pyproject.toml | $(BIN)/python
 
 demo: $(STAMP)
 	$(BIN)/sstt run --out runs/demo --overwrite
+	@echo "sstt is in $(BIN): run $(BIN)/sstt or \`source $(BIN)/activate\`"
 
 # the tests also use OpenSeesPy (the opensees extra); where it cannot be installed its
 # tests skip, saying why

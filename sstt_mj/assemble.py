@@ -168,7 +168,7 @@ def prepared_motion(cfg: RunConfig) -> PreparedMotion:
     ia = record.arias_intensity()
     share = 100.0 * (ia[k1] - ia[k0]) / ia[-1] if ia[-1] > 0 else 100.0
     window = {"kind": kind, "start_s": start, "end_s": k1 * record.dt,
-              "record_duration_s": record.duration, "arias_percent": share,
+              "record_duration_s": record.duration, "arias_percent": float(share),
               "record_arias_m_s": float(ia[-1]), "pga_of": m.pga_of,
               "target_pga_g": m.target_pga_g}
     if share < ARIAS_WARN_PERCENT:
