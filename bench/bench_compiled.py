@@ -61,11 +61,23 @@ def _python(on: bool) -> None:
         os.environ.pop(compiled.ENV_PYTHON_LOOP, None)
 
 
+IN_STROKE = {"cms": {"mass_kg": 140.0}, "motion": {"highpass_hz": 0.5},
+             "compensator": {"interaction": "floor-velocity", "interaction_fraction": 0.6}}
+"""The hydraulic actuator's in-stroke case (examples/hydraulic_in_stroke.toml): with 52.7 kg
+the paper case's stroke leaves the hydraulic cylinder (a run stopped as unstable)."""
+
+
 def rig_times(base: RunConfig, actuator: str, repeat: int) -> dict[str, float]:
     """Wall times [s] of bare MuJoCo, the force loop alone and the whole run, compiled and
-    in Python, on the MuJoCo rig with ``actuator``."""
+    in Python, on the MuJoCo rig with ``actuator`` (the hydraulic one in its in-stroke
+    case, :data:`IN_STROKE`)."""
     cfg = base.replace(rig={"kind": "mujoco", "end_stops": False},
                        actuator={"model": actuator})
+    if actuator == "hydraulic":
+        data = cfg.to_dict()
+        for section, values in IN_STROKE.items():
+            data[section] = {**data[section], **values}
+        cfg = RunConfig.from_dict(data)
     building = assemble.building_from(cfg)
     loop = assemble.build_loop(cfg, building)
     motion, _ = assemble.prepare_motion(cfg)
@@ -177,7 +189,9 @@ def report(r: dict) -> str:
     for act in ("transfer-function", "hydraulic"):
         t = r[act]
         T, bare = t["simulated_s"], t["bare"]
-        lines.append(f"MuJoCo rig, {act} actuator, {T:.1f} s simulated "
+        case = " (in-stroke case: 140 kg, 0.5 Hz high-pass, floor-velocity compensation)" \
+            if act == "hydraulic" else ""
+        lines.append(f"MuJoCo rig, {act} actuator{case}, {T:.1f} s simulated "
                      f"(bare mj_step(nstep=4): {bare:.3f} s, {T / bare:.0f}x real time)")
         for key, label in (("force_loop", "force loop, compiled"),
                            ("force_loop_python", "force loop, Python"),

@@ -60,8 +60,15 @@ def _same(cfg: RunConfig, monkeypatch):
     if hasattr(lp.rig, "report"):
         assert lp.rig.report() == lc.rig.report()
     assert _state(lp.rig.actuator) == _state(lc.rig.actuator)
+    for part in ("filt", "delay"):   # the transfer function's state and delay line
+        if hasattr(lp.rig.actuator, part):
+            assert _state(getattr(lp.rig.actuator, part)) == \
+                _state(getattr(lc.rig.actuator, part))
     ctrl_p, ctrl_c = lp.controller, lc.controller
     assert ctrl_p.saturated_samples == ctrl_c.saturated_samples
+    inner_p = getattr(ctrl_p, "controller", ctrl_p)
+    if hasattr(inner_p, "filt"):
+        assert np.array_equal(inner_p.filt.x, getattr(ctrl_c, "controller", ctrl_c).filt.x)
     assert lp.force_loop.command == lc.force_loop.command
     return lp, Hc
 
@@ -115,6 +122,7 @@ def test_twin(monkeypatch):
 
 def test_python_path_kept_where_not_covered(monkeypatch):
     monkeypatch.delenv(compiled.ENV_PYTHON_LOOP, raising=False)
+    assert compiled.blas_reason() is None   # numpy.dot's own products, checked to the bit
     cfg = _cfg(rig={"kind": "mujoco"}, actuator={"seal_friction_n": 20.0})
     loop = build_loop(cfg, building_from(cfg))
     assert "friction" in compiled.not_compiled_reason(loop.rig, loop.controller)

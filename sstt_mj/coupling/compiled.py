@@ -172,6 +172,31 @@ def _i64(typingctx, addr):
     return sig, codegen
 
 
+@numba.njit(cache=True)
+def _gemv_of(fn, M, x, y):
+    """``y = M x`` by the ``cblas_dgemv`` at address ``fn`` (the self-test of
+    :func:`blas_reason`)."""
+    _dgemv(fn, M.shape[0], M.shape[1], M.ctypes.data, x.ctypes.data, y.ctypes.data)
+
+
+def blas_reason() -> str | None:
+    """None when the C functions are found and the BLAS routine gives ``numpy.dot``'s
+    products to the bit (checked on random products of the loop's sizes), else why not."""
+    try:
+        fn = _c_functions()[2]
+    except (OSError, StopIteration, AttributeError) as exc:
+        return f"the C functions were not found ({exc})"
+    rng = np.random.default_rng(16)
+    for rows in range(2, 12):
+        M = rng.standard_normal((rows + 1, rows))
+        x = rng.standard_normal(rows)
+        y = np.zeros(rows + 1)
+        _gemv_of(fn, M, x, y)
+        if not np.array_equal(y, np.dot(M, x)):
+            return "numpy.dot does not use the BLAS routine found (its sums differ)"
+    return None
+
+
 _BIG = 1 << 40   # the shape of a view whose length the kernel does not need (no bounds checks)
 
 
@@ -484,6 +509,9 @@ def not_compiled_reason(rig, controller, check=None) -> str | None:
         return f"{ENV_PYTHON_LOOP} is set"
     if check is not None:
         return "a command check runs in Python"
+    why = blas_reason()
+    if why:
+        return why
     if type(rig) is MuJoCoRig:
         if rig._stories is not None:
             return "yielding stories (Bouc-Wen forces) on the MuJoCo rig"

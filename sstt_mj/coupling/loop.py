@@ -322,8 +322,10 @@ class CouplingLoop:
     def _compiled(self, ground_accel_fast, record):
         """The compiled physics samples of the force loop (:mod:`sstt_mj.coupling.compiled`)
         bound to this run, or None where they run in Python."""
-        from sstt_mj.coupling.compiled import compiled_steps
-
+        try:
+            from sstt_mj.coupling.compiled import compiled_steps
+        except ImportError:   # numba absent: the Python loop (the same numbers)
+            return None
         fast = compiled_steps(self.force_loop)
         if fast is not None:
             fast.bind(ground_accel_fast, record, self.substeps)
