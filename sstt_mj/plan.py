@@ -570,10 +570,12 @@ def plan_figure(plan: Plan, path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from sstt_mj.outputs.files import atomic_path
+    from sstt_mj.outputs import figures
 
     sets = [("as configured", plan.configured.demands)] + [
-        (f"{COLUMNS[r.kind]}: {r.describe()}", r.measured.demands)
+        (f"{COLUMNS[r.kind]}: "
+         + ", ".join(figures.setting_text(k, v) for k, v in r.changes.items()),
+         r.measured.demands)
         for r in plan.remedies if r.found]
     rows = plan.configured.demands
     n, k = len(rows), len(sets)
@@ -590,15 +592,10 @@ def plan_figure(plan: Plan, path) -> Path:
                                  for d in rows], fontsize=7)
     ax.invert_yaxis()
     ax.set_xscale("log")
-    ax.set_xlabel("demand / limit")
+    ax.set_xlabel("demand / limit [-]")
     ax.set_title("What the test demands of the table and of the controlled mass")
-    ax.legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    return path
+    figures.legend_outside(ax, "below", fontsize=7, ncol=2)
+    return figures.save(fig, path)
 
 
 def write_plan(plan: Plan, folder) -> Path:

@@ -171,9 +171,7 @@ def _figure(result: dict, path: Path) -> Path:
     ap.set_ylabel("phase [deg]")
     ap.set_xlabel("frequency [Hz]")
     ag.set_title("valve command to force: white-noise FRF and rational fit")
-    ag.legend(fontsize=8)
-    fig.tight_layout()
-    with _files.atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    return path
+    from sstt_mj.outputs import figures
+
+    figures.legend_outside(ag)
+    return figures.save(fig, path)

@@ -39,6 +39,7 @@ from sstt_mj.assemble import (build_loop, building_from, controller_model, physi
                               plant_model)
 from sstt_mj.config import RunConfig
 from sstt_mj.coupling.force_loop import ForceLoop
+from sstt_mj.outputs import figures
 from sstt_mj.outputs import files as _files
 
 
@@ -274,22 +275,17 @@ def figure(result: dict, path) -> Path:
                 f"{m['residual_rms_n']:.2f} N RMS at {m['residual_dominant_hz']:.1f} Hz",
                 fontsize=9)
     a.set_ylabel("interface force f_m [N]")
-    a.legend(fontsize=7, loc="upper right")
+    figures.legend_outside(a, fontsize=7)
     b.plot(t[show], 1e3 * result["stroke"][show], color="C1", lw=1, label="piston stroke")
     b.plot(t[show], 1e3 * result["mass_disp"][show], color="C4", lw=1, ls=":",
            label="mass relative to table")
     b.set_ylabel("displacement [mm]")
     b.set_xlabel("time [s]")
     b.set_title("b) piston displacement", fontsize=9)
-    b.legend(fontsize=7, loc="upper right")
+    figures.legend_outside(b, fontsize=7)
     for ax in (a, b):
         ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path = Path(path)
-    with _files.atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    return path
+    return figures.save(fig, path)
 
 
 def format_summary(s: dict) -> str:
@@ -398,10 +394,5 @@ def interaction_figure(results: dict, path, window_s: float = 1.0) -> Path:
                 ax.set_ylabel("f_m [N]")
             if i == len(labels) - 1:
                 ax.set_xlabel("time [s]")
-    axes[0][-1].legend(fontsize=7, loc="upper right")
-    fig.tight_layout()
-    path = Path(path)
-    with _files.atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    return path
+    figures.legend_outside(axes[0][-1], fontsize=7)
+    return figures.save(fig, path)

@@ -30,7 +30,7 @@ from controllers.identification import empirical_frf
 from sstt_mj.assemble import build_loop, building_from, controller_model, plant_model
 from sstt_mj.config import RunConfig
 from sstt_mj.coupling.force_loop import ForceLoop
-from sstt_mj.outputs import files as _files
+from sstt_mj.outputs import figures
 
 REPORT_FREQUENCIES_HZ = (0.5, 1.0, 2.5, 5.0, 10.0, 20.0, 30.0)
 
@@ -146,15 +146,10 @@ def figure(result: dict, path) -> Path:
     ac.semilogx(f[sel], result["coherence"][sel], ".", ms=3, color="C0")
     ag.set_ylabel("gain [dB]")
     ap.set_ylabel("phase [deg]")
-    ac.set_ylabel("coherence")
+    ac.set_ylabel("coherence [-]")
     ac.set_xlabel("frequency [Hz]")
     ag.set_title("force loop, reference to load cell: MuJoCo rig vs analytical")
-    ag.legend(fontsize=8)
+    figures.legend_outside(ag)
     for ax in (ag, ap, ac):
         ax.grid(True, which="both", alpha=0.3)
-    fig.tight_layout()
-    path = Path(path)
-    with _files.atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    return path
+    return figures.save(fig, path)

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from sstt_mj.outputs import files as _files
+from sstt_mj.outputs import figures
 from sstt_mj.outputs.status import ERROR, LIMITS_EXCEEDED, OK, UNSTABLE
 
 LABELS = {
@@ -116,10 +116,10 @@ def _draw(cells: dict, x: str, y: str, label: str, title: str, path: Path) -> Pa
             if cells["beyond"][i, j]:
                 ax.add_patch(Rectangle((j - 0.46, i - 0.46), 0.92, 0.92, fill=False,
                                        edgecolor="red", lw=2))
-    ax.set_xticks(range(nx), [f"{a:g}" for a in cells["xs"]])
-    ax.set_yticks(range(ny), [f"{a:g}" for a in cells["ys"]])
-    ax.set_xlabel(x)
-    ax.set_ylabel(y)
+    ax.set_xticks(range(nx), [f"{a * figures.axis_scale(x):g}" for a in cells["xs"]])
+    ax.set_yticks(range(ny), [f"{a * figures.axis_scale(y):g}" for a in cells["ys"]])
+    ax.set_xlabel(figures.axis_label(x))
+    ax.set_ylabel(figures.axis_label(y))
     if cells["per_cell"] > 1:
         title += f"\n(worst of {cells['per_cell']} runs per cell over the other axes)"
     ax.set_title(title, fontsize=10)
@@ -130,10 +130,7 @@ def _draw(cells: dict, x: str, y: str, label: str, title: str, path: Path) -> Pa
         Patch(fill=False, edgecolor="none", label="F sat.: force capacity reached")],
         loc="upper center", bbox_to_anchor=(0.5, -0.12 - 0.5 / (ny + 2)), ncol=3, fontsize=8,
         frameon=False)
-    with _files.atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    return path
+    return figures.save(fig, path)
 
 
 def make_maps(results_parquet, out_dir, x: str, y: str, metric: str | None = None
@@ -240,11 +237,9 @@ def make_boxplots(results_parquet, out_dir, by: list[str], metrics=BOX_METRICS,
         ax.set_visible(False)
     n = int(df["draw"].nunique()) if "draw" in df else len(df)
     fig.suptitle(f"{n} random draws per group (box: quartiles, whiskers: 5-95 %, "
-                 f"red ring: worst){' by ' + ', '.join(by) if by else ''}", fontsize=9)
+                 f"red ring: worst)"
+                 f"{' by ' + ', '.join(figures.words(k) for k in by) if by else ''}",
+                 fontsize=9)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    path = out_dir / name
-    with _files.atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    return path
+    return figures.save(fig, out_dir / name)

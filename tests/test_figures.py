@@ -1,0 +1,183 @@
+"""Every figure sstt_mj writes, as a lab report needs it: a unit in brackets in every axis
+label, no configuration key in any text, one length unit per figure, a vector copy (SVG)
+beside every PNG whose text holds the same axis labels.
+
+The Figure objects are inspected on their way to the file (``figures.save`` wrapped by
+``monkeypatch``); the SVG files are parsed independently of matplotlib."""
+
+import re
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from sstt_mj import assemble
+from sstt_mj.config import RunConfig
+from sstt_mj.outputs import figures
+from sstt_mj.outputs.run_folder import write_run
+
+SVG = "{http://www.w3.org/2000/svg}"
+
+
+def config_keys() -> set[str]:
+    """Every configuration key, dotted (``cms.mass_kg``) and bare when it has a unit
+    suffix or an underscore (``mass_kg``, ``stroke_limit_m``)."""
+    keys = set()
+    for section, fields in RunConfig().to_dict().items():
+        for name in (fields if isinstance(fields, dict) else {}):
+            keys.add(f"{section}.{name}")
+            if "_" in name:
+                keys.add(name)
+    return keys
+
+
+KEYS = config_keys()
+
+
+@pytest.fixture
+def captured(monkeypatch):
+    """(path, texts) of every figure saved while the test runs: per axes its x and y label,
+    title, legend entries and tick labels."""
+    out = []
+    save = figures.save
+
+    def spy(fig, path):
+        written = save(fig, path)   # drawn: the tick labels are set
+        axes = []
+        for ax in fig.axes:
+            if not ax.get_visible():
+                continue
+            legend = ax.get_legend()
+            axes.append({"x": ax.get_xlabel(), "y": ax.get_ylabel(), "title": ax.get_title(),
+                         "legend": [t.get_text() for t in legend.get_texts()] if legend else [],
+                         "ticks": [t.get_text() for t in ax.get_xticklabels()
+                                   + ax.get_yticklabels()]})
+        suptitle = fig._suptitle.get_text() if fig._suptitle else ""
+        out.append((path, axes, suptitle))
+        return written
+
+    monkeypatch.setattr(figures, "save", spy)
+    return out
+
+
+def check(captured, expected_names):
+    """The checks of the module docstring on every captured figure."""
+    names = {p.name for p, _, _ in captured}
+    assert names >= set(expected_names), names
+    for path, axes, suptitle in captured:
+        labels = [a[k] for a in axes for k in ("x", "y") if a[k]]
+        assert labels, path.name   # a categorical axis (the plan's rows, box groups) has none
+        lengths = set()
+        for label in labels:
+            units = figures.units_of(label)
+            assert units, f"{path.name}: axis label {label!r} has no [unit]"
+            for u in units:
+                lengths |= figures.length_units(u)
+        assert len(lengths) <= 1, f"{path.name}: length units {lengths}"
+        texts = labels + [suptitle] + [a["title"] for a in axes] + [
+            t for a in axes for t in a["legend"] + a["ticks"]]
+        for text in texts:
+            for key in KEYS:
+                assert not re.search(rf"(?<![\w.]){re.escape(key)}(?![\w])", text), \
+                    f"{path.name}: configuration key {key!r} in {text!r}"
+        svg = path.with_suffix(".svg")
+        assert path.stat().st_size > 5000 and svg.stat().st_size > 5000, path.name
+        root = ET.parse(svg).getroot()
+        in_svg = {}
+        for g in root.iter(f"{SVG}g"):
+            gid = g.get("id", "")
+            if re.fullmatch(r"[xy]label-\d+", gid):
+                in_svg[gid] = "".join(g.itertext()).strip()
+        for k, a in enumerate(axes):   # the SVG keeps every non-mathtext label as text
+            for axis in ("x", "y"):
+                if a[axis] and "$" not in a[axis]:
+                    assert in_svg.get(f"{axis}label-{k}") == a[axis], (path.name, axis, k)
+
+
+def test_run_folder_figures(captured, tmp_path):
+    """A 1.5 s yielding twin run: its six figures (four, the strong-motion zoom, the loop)."""
+    cfg = RunConfig().replace(motion={"duration_s": 1.5},
+                              structure={"yield_drift_m": [0.002, 0, 0, 0, 0, 0]})
+    folder = tmp_path / "run"
+    write_run(assemble.run(cfg), folder, recording=False)
+    expected = ["interface_force.png", "top_floor.png", "stroke.png", "ground_motion.png",
+                "strong_motion.png", "hysteresis.png"]
+    check(captured, expected)
+    for png in folder.glob("*.png"):   # nothing else in the folder lacks its vector copy
+        assert png.with_suffix(".svg").exists(), png.name
+    assert sorted(p.name for p in folder.glob("*.png")) == sorted(expected)
+
+
+def test_force_test_figures(captured, tmp_path):
+    from sstt_mj.lab.force_test import figure, interaction_figure, run_force_test
+
+    res = run_force_test(duration_s=1.0, steady_from_s=0.5)
+    figure(res, tmp_path / "force_test.png")
+    interaction_figure({("hydraulic", "fixed"): res, ("hydraulic", "free"): res},
+                       tmp_path / "interaction.png", window_s=0.3)
+    check(captured, ["force_test.png", "interaction.png"])
+
+
+def test_frequency_response_figures(captured, tmp_path):
+    """The rig's FRF (``sstt rig-frf``) and the identification's fit (``sstt identify``),
+    on the paper's plant Eqn 3.1 as every curve (the labels are what is checked)."""
+    from sstt_mj import paper_case as paper
+    from sstt_mj.cli.identify import _figure
+    from sstt_mj.lab.frf import figure
+
+    f = np.linspace(0.0, 100.0, 401)
+    H = paper.plant_tf()(2j * np.pi * f)
+    figure({"f": f, "H": H, "T": H, "Td": H, "coherence": np.ones_like(f)},
+           tmp_path / "rig_frf.png")
+    _figure({"f": f, "H": H, "band": (f > 1) & (f < 40), "fit": paper.plant_tf()},
+            tmp_path / "frf_fit.png")
+    check(captured, ["rig_frf.png", "frf_fit.png"])
+
+
+def test_sweep_maps(captured, tmp_path):
+    """Maps over two configuration keys and the box plots: the axes read in words."""
+    from sstt_mj.sweep.maps import make_boxplots, make_maps
+
+    rows = []
+    for k, (m, d) in enumerate([(m, d) for m in (20.0, 30.0) for d in (0, 1)]):
+        rows.append({"cms.mass_kg": m, "interface.delay_steps": d, "status": "ok",
+                     "top_rms_disp_pct": 4.0 + k, "top_rms_vel_pct": 5.0, "top_rms_acc_pct": 4.0,
+                     "J1_ms": 1.0, "J2_pct": 2.0, "J3_pct": 3.0, "stroke_peak_mm": 60.0 + k,
+                     "stroke_limit_mm": 78.0, "force_clamped_samples": 0, "draw": k % 2,
+                     "compensator.kind": "none" if k < 2 else "polynomial"})
+    table = tmp_path / "results.parquet"
+    pd.DataFrame(rows).to_parquet(table)
+    make_maps(table, tmp_path, "cms.mass_kg", "interface.delay_steps")
+    make_boxplots(table, tmp_path, ["compensator.kind"])
+    check(captured, ["map_rms.png", "map_stroke.png", "box_metrics.png"])
+
+
+def test_plan_figure(captured, tmp_path):
+    """``plan.png`` with a remedy: its legend names the change in words and units."""
+    from sstt_mj.plan import Demand, Measured, Plan, Remedy, plan_figure
+
+    cfg = RunConfig()
+    rows = [Demand("controlled mass", "stroke", "cms.stroke_limit_m", 0.12, 0.078, "mm", 1e3),
+            Demand("table", "velocity", "table.velocity_m_s", 0.5, 1.0, "m/s")]
+    cut = [Demand("controlled mass", "stroke", "cms.stroke_limit_m", 0.07, 0.078, "mm", 1e3),
+           Demand("table", "velocity", "table.velocity_m_s", 0.4, 1.0, "m/s")]
+    plan = Plan(cfg, 0.1, Measured("as configured", cfg, rows, "ok", {}, 1.0),
+                [Remedy("corner", {"motion.highpass_hz": 1.6}, True,
+                        Measured("high-pass", cfg, cut, "ok", {}, 1.0), 3)], 2.0, 4)
+    plan_figure(plan, tmp_path / "plan.png")
+    check(captured, ["plan.png"])
+    (_, axes, _), = captured
+    assert any("high-pass corner 1.6 Hz" in t for t in axes[0]["legend"])
+
+
+def test_label_table_and_window():
+    assert figures.axis_label("cms.mass_kg") == "controlled mass [kg]"
+    assert figures.axis_label("rig.some_new_length_m") == "rig some new length [mm]"
+    assert figures.axis_scale("rig.some_new_length_m") == 1e3
+    assert figures.length_units("mm/s$^2$") == {"mm"} and not figures.length_units("ms")
+    # a stationary sine: Arias intensity grows linearly, so 5-95 % is 0.5-9.5 s of 10 s
+    # (to the half period over which a^2 is not yet averaged: 0.05 s at 10 Hz)
+    t = np.linspace(0.0, 10.0, 100001)
+    t5, t95 = figures.arias_window(t, np.sin(2 * np.pi * 10 * t))
+    assert abs(t5 - 0.5) < 0.05 and abs(t95 - 9.5) < 0.05
