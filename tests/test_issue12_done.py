@@ -115,8 +115,9 @@ def test_opensees_on_the_mujoco_rig_equals_the_builtin():
                              getattr(osr.histories, key)) <= 1e-8, key
 
 
-def test_matrices_and_opensees_in_a_sweep(tmp_path):
-    """A sweep over the engine: the matrices point equals the built-in point to round-off
+def test_matrices_and_opensees_in_a_sweep(tmp_path, monkeypatch):
+    """A sweep over the engine (the matrices file named relative to the spec, as a
+    configuration file names it): the matrices point equals the built-in point to round-off
     (measured 1.4e-14 relative), the OpenSees point (in its worker process, one domain per
     process) to the issue's 1e-8 (measured 8e-15) on the top-floor errors and the peak
     base shear."""
@@ -124,12 +125,15 @@ def test_matrices_and_opensees_in_a_sweep(tmp_path):
 
     from sstt_mj.sweep.runner import run_sweep
 
+    paper_matrices(tmp_path)   # upper.npz beside the spec, named relative to it
     points = ['[[points]]\n"computational.engine" = "newmark"\n',
-              f'[[points]]\n"computational.matrices_file" = "{paper_matrices(tmp_path)}"\n']
+              '[[points]]\n"computational.matrices_file" = "upper.npz"\n']
     if has_opensees():
         points.append('[[points]]\n"computational.engine" = "opensees"\n')
     spec = tmp_path / "engines.toml"
     spec.write_text("[base]\nmotion = { duration_s = 0.5 }\n\n" + "\n".join(points))
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path / "elsewhere")   # the file is found from the spec's folder
     run_sweep(spec, tmp_path / "out", workers=1, progress=False, log=lambda *a, **k: None)
     df = pd.read_parquet(tmp_path / "out" / "results.parquet")
     assert len(df) == len(points) and (df["error"] == "").all(), df["error"].tolist()

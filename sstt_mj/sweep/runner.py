@@ -393,7 +393,8 @@ def _apply(base: dict, overrides: dict, here: Path) -> dict:
         if sub:
             out[sec][name] = {**out[sec].get(name, {}), sub: value}
         else:
-            out[sec][name] = _resolve_path(value, here) if key in ("motion.file", "controller.file") else value
+            out[sec][name] = (_resolve_path(value, here) if key in (
+                "motion.file", "controller.file", "computational.matrices_file") else value)
     return out
 
 
