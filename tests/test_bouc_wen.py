@@ -132,7 +132,7 @@ def test_update_is_stable_for_huge_increments_and_sharp_knees():
 
 
 def _exact_cfg(**structure):
-    return RunConfig().replace(structure=structure, motion={"duration_s": 4.0},
+    return RunConfig().replace(structure=structure, motion={"duration_s": 4.0, "pga_of": "record"},
                                interface={"model": "ideal", "delay_steps": 0})
 
 
@@ -180,7 +180,7 @@ def test_yielding_twin_with_the_paper_cms_reaches_ductility_five():
     yielding at 3 mm: its peak ductility (5.98 in the entire structure at 4 mm, 8.6 at 3 mm
     over 10 s) is above 5 in the test, and summary.json carries it and the energies."""
     cfg = RunConfig().replace(structure={"yield_drift_m": [0.003, 0, 0, 0, 0, 0]},
-                              motion={"duration_s": 10.0})
+                              motion={"duration_s": 10.0, "pga_of": "record"})
     r = assemble.run(cfg)
     y = r.summary["yielding"]
     # completed; the paper's 52.7 kg mass on the unfiltered motion asks for 264 mm of stroke

@@ -27,7 +27,7 @@ from sstt_mj.assemble import run
 from sstt_mj.cli import main
 from sstt_mj.config import RunConfig
 
-CFG = RunConfig().replace(motion={"duration_s": 1.0})
+CFG = RunConfig().replace(motion={"duration_s": 1.0, "pga_of": "record"})
 
 
 def test_limits_follow_the_configured_stroke_and_force():
@@ -95,7 +95,7 @@ def test_malformed_controller_files_are_errors(tmp_path, capsys, command):
 
 def test_an_authenticated_session_reproduces_the_in_process_run():
     key = b"0123456789abcdef0123456789abcdef"
-    cfg = RunConfig().replace(motion={"duration_s": 0.5})
+    cfg = RunConfig().replace(motion={"duration_s": 0.5, "pga_of": "record"})
     wide = SafetyLimits(stroke_m=1.0)
     link = UdpTarget(("127.0.0.1", 9), key=key)
     emu = RigEmulator(make_engine(cfg, "twin", stroke_limit_m=1.0), link.address,

@@ -27,7 +27,7 @@ runs and the stroke limit is widened so that the comparison covers the whole 3 s
 def test_host_over_udp_matches_the_in_process_run(tmp_path, kind):
     if kind == "mujoco" and not mujoco_available()[0]:
         pytest.skip(f"MuJoCo rig not available: {mujoco_available()[1]}")
-    cfg = RunConfig().replace(motion={"duration_s": 3.0},
+    cfg = RunConfig().replace(motion={"duration_s": 3.0, "pga_of": "record"},
                               rig={"kind": kind, "end_stops": False})
     cfg.save(tmp_path / "config.toml")
     build_parts(cfg)[1].save(tmp_path / "controller.json")

@@ -31,7 +31,7 @@ EMU = ["--rig", "twin", "--stroke-limit", "1.0"]
 
 
 def _cfg(seconds):
-    return RunConfig().replace(motion={"duration_s": seconds})
+    return RunConfig().replace(motion={"duration_s": seconds, "pga_of": "record"})
 
 
 def _check_log(path, res):

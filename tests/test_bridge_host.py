@@ -25,7 +25,7 @@ from sstt_mj.config import RunConfig
 from sstt_mj.assemble import run
 
 DT = 1e-3
-CFG = RunConfig().replace(motion={"duration_s": 3.0})
+CFG = RunConfig().replace(motion={"duration_s": 3.0, "pga_of": "record"})
 WIDE = SafetyLimits(stroke_m=1.0)
 """The paper case on the embedded motion needs ~264 mm of stroke in its first 3 s (README:
 the stroke demand exceeds the 911D's +-78 mm); the twin has no end stops, so runs that must

@@ -34,7 +34,7 @@ from hardware_bridge.emulator import (EXIT_ESTOP, EXIT_LIMIT, EXIT_OK, EXIT_WATC
 from hardware_bridge.target import make_engine
 from sstt_mj.config import RunConfig
 
-CFG = RunConfig().replace(motion={"duration_s": 1.0})
+CFG = RunConfig().replace(motion={"duration_s": 1.0, "pga_of": "record"})
 S = 4
 DT = 1e-3
 KEY = b"k" * 32

@@ -98,7 +98,7 @@ def test_ideal_no_lag_split_reproduces_the_nonuniform_entire_structure(damping):
     instant the two substructures are a change of coordinates of the entire structure and
     Newmark is linear, so only round-off separates them (1e-10 of the peak)."""
     cfg = RunConfig().replace(structure={**NONUNIFORM, **damping},
-                              motion={"duration_s": 5.0},
+                              motion={"duration_s": 5.0, "pga_of": "record"},
                               interface={"model": "ideal", "delay_steps": 0})
     r = assemble.run(cfg)
     H, E = r.histories, r.entire
@@ -116,7 +116,7 @@ def test_uniform_shorthand_and_explicit_lists_are_bit_identical():
     bit for bit (no tolerance), on the full controlled-mass pipeline."""
     k = ShearBuilding().story_stiffness
     lists = {"floor_masses_kg": [35.0] * 6, "story_stiffness_n_per_m": [k] * 6}
-    short = RunConfig().replace(motion={"duration_s": 3.0})
+    short = RunConfig().replace(motion={"duration_s": 3.0, "pga_of": "record"})
     a = assemble.run(short)
     b = assemble.run(short.replace(structure=lists))
     for name in ("u", "v", "a_abs", "base_shear", "stroke"):
@@ -159,7 +159,7 @@ def test_mujoco_rig_matches_twin_on_a_nonuniform_building():
     the one-step lag it diverges on the twin at 4.2 s, the actuator at its capacity.)"""
     out = {}
     for kind in ("twin", "mujoco"):
-        cfg = RunConfig().replace(structure=EXAMPLE, motion={"duration_s": 10.0},
+        cfg = RunConfig().replace(structure=EXAMPLE, motion={"duration_s": 10.0, "pga_of": "record"},
                                   rig={"kind": kind, "end_stops": False})
         r = assemble.run(cfg)
         # the 52.7 kg mass asks this building for 146 mm of stroke (+-78 mm): completed,
@@ -203,7 +203,7 @@ def test_a_building_too_fast_for_beta_one_sixth_runs_with_one_quarter():
     assert w_max * 1e-3 > 2 * np.sqrt(3)  # fails at the paper's dt = 1 ms
     structure = {"floors": 3, "split_floor": 1, "floor_masses_kg": list(b.floor_masses),
                  "story_stiffness_n_per_m": list(b.story_stiffnesses)}
-    cfg = RunConfig().replace(structure=structure, motion={"duration_s": 2.0},
+    cfg = RunConfig().replace(structure=structure, motion={"duration_s": 2.0, "pga_of": "record"},
                               interface={"model": "ideal", "delay_steps": 0})
     with pytest.raises(ConfigError, match=r"integration: .*mode 3 .*integration.beta = 0.25"):
         assemble.run(cfg)

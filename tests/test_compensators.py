@@ -114,7 +114,7 @@ def test_the_run_builds_the_compensator_its_configuration_names():
 
 @pytest.fixture(scope="module")
 def default_case():
-    cfg = RunConfig().replace(motion={"duration_s": 20.0})
+    cfg = RunConfig().replace(motion={"duration_s": 20.0, "pga_of": "record"})
     building = assemble.building_from(cfg)
     motion, _ = assemble.prepare_motion(cfg)
     return cfg, building, assemble.physics_samples(motion, DT, 4)

@@ -74,7 +74,7 @@ def _same(cfg: RunConfig, monkeypatch):
 
 
 def _cfg(**kw) -> RunConfig:
-    return RunConfig().replace(motion={"duration_s": DURATION_S}, **kw)
+    return RunConfig().replace(motion={"duration_s": DURATION_S, "pga_of": "record"}, **kw)
 
 
 def test_mujoco_transfer_function(monkeypatch):

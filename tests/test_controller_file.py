@@ -37,7 +37,7 @@ sys.path.insert(0, str(HERE))
 from controller_helpers import PI
 
 RATE = 4000.0
-SHORT = {"duration_s": 2.0}
+SHORT = {"duration_s": 2.0, "pga_of": "record"}
 
 
 def _histories_equal(a, b) -> None:

@@ -14,7 +14,7 @@ from sstt_mj import assemble
 from sstt_mj.experimental.actuator import IdentifiedActuator
 from sstt_mj.config import RunConfig
 
-SHORT = {"duration_s": 8.0}
+SHORT = {"duration_s": 8.0, "pga_of": "record"}
 
 
 def run(**interface):
@@ -155,7 +155,7 @@ def test_a_diverging_run_stops_early_with_a_clear_status():
     margin 12.5 dB, i.e. x4.2): the run must stop with UnstableRunError, long before the end,
     instead of filling the histories with overflow."""
     from sstt_mj.coupling.loop import UnstableRunError
-    cfg = RunConfig().replace(motion={"duration_s": 20.0}, interface={
+    cfg = RunConfig().replace(motion={"duration_s": 20.0, "pga_of": "record"}, interface={
         "controller_den": [0.1, 34.4, 5.3394e3, 7.956e4, 0.0]})
     with pytest.raises(UnstableRunError) as exc:
         assemble.run(cfg)

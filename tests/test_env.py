@@ -38,7 +38,7 @@ def test_env_with_the_papers_controller_reproduces_the_coupling_loop(rig):
     """Same controller object type, same commands, same arithmetic: the histories must be
     identical to the last bit, and the episode ends with the motion as a time limit
     (dm_env's truncation: discount 1)."""
-    cfg = RunConfig().replace(motion={"duration_s": 2.0 if rig == "twin" else 0.5},
+    cfg = RunConfig().replace(motion={"duration_s": 2.0 if rig == "twin" else 0.5, "pga_of": "record"},
                               rig={"kind": rig})
     reference = assemble.run(cfg).histories
     env, ts, steps, rewards = _episode(cfg)
@@ -59,7 +59,7 @@ def test_env_with_the_papers_controller_reproduces_the_coupling_loop(rig):
 def test_the_action_bound_is_the_configured_valve_command_limit():
     """The action spec follows interface.command_limit_v (default 500 V), the force loop's
     own clamp."""
-    cfg = RunConfig().replace(motion={"duration_s": 0.05})
+    cfg = RunConfig().replace(motion={"duration_s": 0.05, "pga_of": "record"})
     assert make_environment(cfg).action_spec().maximum == cfg.interface.command_limit_v
     low = make_environment(cfg.replace(interface={"command_limit_v": 7.5})).action_spec()
     assert (low.minimum, low.maximum) == (-7.5, 7.5)
@@ -70,7 +70,7 @@ def test_the_mujoco_physics_is_dm_controls_with_named_indexing_and_render():
     MjData: named indexing reads the state the loop advanced (the piston joint equals the
     stroke the observation reports, noise-free rig: exactly), the physics' clock is
     MuJoCo's, and render() draws the rig offscreen."""
-    cfg = RunConfig().replace(motion={"duration_s": 0.2}, rig={"kind": "mujoco"})
+    cfg = RunConfig().replace(motion={"duration_s": 0.2, "pga_of": "record"}, rig={"kind": "mujoco"})
     env, ts, steps, _ = _episode(cfg)
     physics = env.physics
     assert isinstance(physics, dm_mujoco.Physics)
@@ -90,7 +90,7 @@ def _conformance_case(rig):
         against their specs) over a 0.05 s episode, run to its end and past it."""
 
         def make_object_under_test(self):
-            return make_environment(RunConfig().replace(motion={"duration_s": 0.05},
+            return make_environment(RunConfig().replace(motion={"duration_s": 0.05, "pga_of": "record"},
                                                         rig={"kind": rig}))
 
         def make_action_sequence(self):

@@ -73,7 +73,7 @@ def test_force_loop_step_is_the_loop_written_out(rig):
 def test_stepped_loop_reproduces_the_coupling_loop(rig):
     """The coupling loop's controller, computed outside and applied one sample at a time
     (ForceLoop.apply), gives the coupling loop's run (ForceLoop.step) to the bit."""
-    cfg = RunConfig().replace(motion={"duration_s": 1.0}, rig=rig)
+    cfg = RunConfig().replace(motion={"duration_s": 1.0, "pga_of": "record"}, rig=rig)
     loop, ag, dt = _parts(cfg)
     ref = loop.run(ag, dt)
     stepped_loop, _, _ = _parts(cfg)
@@ -90,7 +90,7 @@ def test_target_engine_reproduces_the_coupling_loop_on_the_mujoco_rig():
     """The bridge's target engine (ForceLoop.step with the command check) fed the coupling
     loop's references and table targets: the same valve commands and samples. Limits wide
     enough never to refuse; the check itself must not change the arithmetic."""
-    cfg = RunConfig().replace(motion={"duration_s": 1.0}, rig=NOISY_MUJOCO)
+    cfg = RunConfig().replace(motion={"duration_s": 1.0, "pga_of": "record"}, rig=NOISY_MUJOCO)
     loop, ag, dt = _parts(cfg)
     H = loop.run(ag, dt)
     other, _, _ = _parts(cfg)

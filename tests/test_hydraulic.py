@@ -337,7 +337,7 @@ def test_the_margin_is_real_the_coupling_fails_beyond_it():
 
 # ---- the rig and the configuration ----------------------------------------------------------
 HYDRAULIC_RUN = {"rig": {"kind": "mujoco", "end_stops": False}, "cms": {"mass_kg": 140.0},
-                 "motion": {"duration_s": 3.0, "highpass_hz": 0.5},
+                 "motion": {"duration_s": 3.0, "pga_of": "record", "highpass_hz": 0.5},
                  "actuator": {"model": "hydraulic"}}
 """A case whose stroke stays inside the cylinder (the paper's 52.7 kg drives it out at
 about 2 s without end stops: test_a_run_whose_piston_leaves_the_cylinder_stops)."""
@@ -359,7 +359,7 @@ def test_a_short_mujoco_run_with_the_hydraulic_actuator():
 
 OUT_OF_STROKE = {"rig": {"kind": "mujoco", "end_stops": False},
                  "cms": {"stroke_limit_m": 0.04},   # a +-40 mm cylinder: the stroke reaches 55
-                 "motion": {"duration_s": 4.0},
+                 "motion": {"duration_s": 4.0, "pga_of": "record"},
                  "actuator": {"model": "hydraulic", "hydraulic": {"half_stroke_m": 0.04}}}
 
 
@@ -380,7 +380,7 @@ def test_a_run_whose_piston_leaves_the_cylinder_stops():
 def test_a_run_inside_the_stroke_is_not_stopped():
     # the issue's in-stroke case: 140 kg, 0.5 Hz high-pass, end stops in place
     cfg = RunConfig().replace(rig={"kind": "mujoco"}, cms={"mass_kg": 140.0},
-                              motion={"duration_s": 4.0, "highpass_hz": 0.5},
+                              motion={"duration_s": 4.0, "pga_of": "record", "highpass_hz": 0.5},
                               actuator={"model": "hydraulic"})
     res = run(cfg)
     # completed, not stopped; beyond the spool's travel alone (see the run above)

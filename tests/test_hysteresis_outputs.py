@@ -22,7 +22,7 @@ def yielding(tmp_path_factory):
     captured on their way to the file (the figure is saved through plots._save)."""
     folder = tmp_path_factory.mktemp("hyst") / "run"
     cfg = RunConfig().replace(structure={"yield_drift_m": [YIELD_DRIFT, 0, 0, 0, 0, 0]},
-                              motion={"duration_s": 3.0})
+                              motion={"duration_s": 3.0, "pga_of": "record"})
     assert cfg.rig.kind == "twin"
     result = assemble.run(cfg)
     captured = {}
@@ -124,7 +124,7 @@ def test_replay_holds_the_hysteresis_series(yielding):
 
 
 def test_linear_run_has_no_hysteresis_figure(tmp_path):
-    result = assemble.run(RunConfig().replace(motion={"duration_s": 1.0}))
+    result = assemble.run(RunConfig().replace(motion={"duration_s": 1.0, "pga_of": "record"}))
     assert "yielding" not in result.summary
     write_run(result, tmp_path, recording=False)
     assert not (tmp_path / "hysteresis.png").exists()

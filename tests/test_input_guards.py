@@ -95,7 +95,7 @@ def test_floors_guard_and_its_override(capsys):
 
 def test_steps_guard_dt(tmp_path):
     """``dt_s = 1e-9`` used to hang (2e8 steps resampled at 4 substeps)."""
-    cfg = RunConfig().replace(integration={"dt_s": 1e-9}, motion={"duration_s": 0.5})
+    cfg = RunConfig().replace(integration={"dt_s": 1e-9}, motion={"duration_s": 0.5, "pga_of": "record"})
     with pytest.raises(ConfigError, match=r"integration\.max_steps: .* 5e\+08 steps"):
         assemble.prepare_motion(cfg)
     # The override: the guard moves with integration.max_steps (checked without running).

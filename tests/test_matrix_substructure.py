@@ -17,7 +17,7 @@ from sstt_mj.structure.building import ShearBuilding
 from sstt_mj.structure.matrices import (MatrixFileError, MatrixModel, check_stability,
                                         from_substructure, load_matrices, write_matrices)
 
-SHORT = {"duration_s": 1.0}
+SHORT = {"duration_s": 1.0, "pga_of": "record"}
 
 
 def paper_upper_floors():

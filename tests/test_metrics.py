@@ -53,7 +53,7 @@ def test_computational_acceleration_compatibility_sees_the_accelerometer_noise(n
     from sstt_mj.assemble import run
     from sstt_mj.config import RunConfig
 
-    cfg = RunConfig().replace(motion={"duration_s": 3.0},
+    cfg = RunConfig().replace(motion={"duration_s": 3.0, "pga_of": "record"},
                               rig={"kind": "mujoco", "end_stops": False,
                                    "accel_noise_rms_m_s2": noise})
     result = run(cfg)

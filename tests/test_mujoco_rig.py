@@ -289,7 +289,7 @@ def test_ideal_interface_matches_twin():
     Stops are off: with an ideal force the free mass wanders 0.45 m (the twin has no stops).
     """
     for dt, tol in ((0.001, 4.0), (0.00025, 1.0)):
-        twin, mj, _ = _pair(motion={"duration_s": 5.0}, interface={"model": "ideal"},
+        twin, mj, _ = _pair(motion={"duration_s": 5.0, "pga_of": "record"}, interface={"model": "ideal"},
                             integration={"dt_s": dt})
         for q in ("u", "a_abs"):
             e = rms_error_percent(getattr(twin, q), getattr(mj, q))
@@ -301,7 +301,7 @@ def test_cms_pipeline_against_entire_structure():
     the MuJoCo rig's top-floor Eqn 4.1 errors against the entire structure are finite and
     within 0.5 percentage point of the twin's (measured 18.2 % both, 0.005 pt apart; the
     smooth actuator force makes the two rigs agree to 0.13 %)."""
-    twin, mj, E = _pair(motion={"duration_s": 10.0})
+    twin, mj, E = _pair(motion={"duration_s": 10.0, "pga_of": "record"})
     for q, e_ref in (("u", E.u), ("v", E.v), ("a_abs", E.a_abs)):
         e_twin = rms_error_percent(e_ref, getattr(twin, q))[-1]
         e_mj = rms_error_percent(e_ref, getattr(mj, q))[-1]

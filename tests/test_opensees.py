@@ -27,7 +27,7 @@ def peak_relative(a, b):
 
 
 def test_linear_paper_case_equals_the_builtin_newmark():
-    cfg = RunConfig().replace(motion={"duration_s": 1.5})
+    cfg = RunConfig().replace(motion={"duration_s": 1.5, "pga_of": "record"})
     base = assemble.run(cfg)
     osr = assemble.run(cfg.replace(computational=OPENSEES))
     # the same linear Newmark (gamma 1/2, beta 1/6) in two codes: round-off apart
@@ -38,7 +38,7 @@ def test_linear_paper_case_equals_the_builtin_newmark():
 
 
 def test_rayleigh_damping_equals_the_builtin():
-    cfg = RunConfig().replace(motion={"duration_s": 1.0},
+    cfg = RunConfig().replace(motion={"duration_s": 1.0, "pga_of": "record"},
                               structure={"damping_model": "rayleigh"})
     base = assemble.run(cfg)
     osr = assemble.run(cfg.replace(computational=OPENSEES))
@@ -48,7 +48,7 @@ def test_rayleigh_damping_equals_the_builtin():
 
 def test_yielding_upper_floors_agree_with_the_builtin_bouc_wen():
     y = {"yield_drift_m": [0, 0, 0.0008, 0, 0, 0], "bouc_wen_n": [2.0] * 6}
-    cfg = RunConfig().replace(motion={"duration_s": 3.0}, structure=y)
+    cfg = RunConfig().replace(motion={"duration_s": 3.0, "pga_of": "record"}, structure=y)
     base = assemble.run(cfg)
     osr = assemble.run(cfg.replace(computational=OPENSEES))
     assert base.summary["yielding"]["peak_ductility"][0] >= 2     # it does yield
@@ -63,7 +63,7 @@ def test_yielding_upper_floors_agree_with_the_builtin_bouc_wen():
 def test_entire_yielding_building_agrees_with_opensees_at_ductility_5():
     """Issue 12 item 2: the entire yielding building (Bouc-Wen first story) in OpenSees'
     BoucWen on zeroLength elements, Newmark 1/2, 1/6 at 1 ms, against entire.py."""
-    cfg = RunConfig().replace(motion={"duration_s": 5.0},
+    cfg = RunConfig().replace(motion={"duration_s": 5.0, "pga_of": "record"},
                               structure={"yield_drift_m": [0.0015, 0, 0, 0, 0, 0],
                                          "bouc_wen_n": [2.0] * 6})
     building = assemble.building_from(cfg)

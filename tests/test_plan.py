@@ -13,7 +13,7 @@ from sstt_mj.metrics import rms_error_percent
 from sstt_mj.plan import corner_grid, demands, make_plan, mass_grid, plan_text
 from sstt_mj.structure.entire import entire_response
 
-SHORT = RunConfig().replace(motion={"duration_s": 6.0})
+SHORT = RunConfig().replace(motion={"duration_s": 6.0, "pga_of": "record"})
 """The paper case on the first 6 s of the embedded motion: already outside +-78 mm."""
 
 
@@ -117,7 +117,7 @@ def test_the_named_corner_and_mass_bring_the_stroke_inside(short_plan):
 
 
 def test_a_feasible_test_needs_no_remedy():
-    p = make_plan(RunConfig().replace(motion={"duration_s": 2.0, "target_pga_g": 0.02}))
+    p = make_plan(RunConfig().replace(motion={"duration_s": 2.0, "pga_of": "record", "target_pga_g": 0.02}))
     assert p.feasible and p.remedies == [] and p.runs == 1
     assert plan_text(p).startswith("**Feasible**")
 
@@ -165,7 +165,7 @@ def test_sstt_plan_command(tmp_path, capsys):
 def test_every_report_has_the_plan_section(tmp_path):
     from sstt_mj.outputs.run_folder import write_run
 
-    cfg = RunConfig().replace(motion={"duration_s": 2.0})
+    cfg = RunConfig().replace(motion={"duration_s": 2.0, "pga_of": "record"})
     write_run(assemble.run(cfg), tmp_path, recording=False)
     text = (tmp_path / "report.md").read_text()
     assert "## What the test demands of the table and of the controlled mass" in text

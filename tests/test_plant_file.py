@@ -34,7 +34,7 @@ def identified(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def default_run():
-    cfg = RunConfig().replace(motion={"duration_s": 2.0})
+    cfg = RunConfig().replace(motion={"duration_s": 2.0, "pga_of": "record"})
     return cfg, run(cfg).histories
 
 
@@ -48,7 +48,7 @@ def test_eqn31_as_a_plain_file_is_bit_identical_to_the_default(tmp_path, default
 
 
 def test_the_mujoco_rig_takes_the_plant_file(tmp_path):
-    cfg = RunConfig().replace(motion={"duration_s": 0.5}, rig={"kind": "mujoco"})
+    cfg = RunConfig().replace(motion={"duration_s": 0.5, "pga_of": "record"}, rig={"kind": "mujoco"})
     ref = run(cfg).histories
     got = run(cfg.replace(actuator={"plant_file": str(_write(tmp_path, EQN31))})).histories
     for key in HISTORIES:
@@ -86,7 +86,7 @@ def test_plant_ss_json_is_converted_back_to_the_fitted_continuous_plant(identifi
     assert ss.dt == 0 and fit.dt == 0
     s = 2j * np.pi * FREQS_HZ
     np.testing.assert_allclose(ss(s), fit(s), rtol=1e-9)
-    cfg = RunConfig().replace(motion={"duration_s": 0.5}, integration={"substeps": 2},
+    cfg = RunConfig().replace(motion={"duration_s": 0.5, "pga_of": "record"}, integration={"substeps": 2},
                               actuator={"plant_file": str(identified / "plant_ss.json")})
     assert np.all(np.isfinite(run(cfg).histories.u))
 

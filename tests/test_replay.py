@@ -15,7 +15,7 @@ rc = pytest.importorskip("rerun.chunk")
 @pytest.fixture(scope="module")
 def run_folder(tmp_path_factory):
     folder = tmp_path_factory.mktemp("replay") / "run"
-    result = assemble.run(RunConfig().replace(motion={"duration_s": 3.0}))
+    result = assemble.run(RunConfig().replace(motion={"duration_s": 3.0, "pga_of": "record"}))
     write_run(result, folder)
     return folder
 

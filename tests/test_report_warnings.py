@@ -7,7 +7,7 @@ from sstt_mj.outputs.report import warnings
 
 
 def test_hydraulic_limits_reach_the_report():
-    cfg = RunConfig().replace(motion={"duration_s": 1.0})
+    cfg = RunConfig().replace(motion={"duration_s": 1.0, "pga_of": "record"})
     summary = run(cfg).summary
     assert not [w for w in warnings(cfg, summary) if "hydraulic" in w]
     summary["actuator"] = {"model": "HydraulicActuator", "clamped_samples": 3,

@@ -156,7 +156,7 @@ def _rig_and_twin_errors(seconds: float, integration: str):
         cfg = RunConfig().replace(
             structure={"yield_drift_m": [0.003, 0, 0, 0, 0, 0],
                        "bouc_wen_integration": integration},
-            motion={"duration_s": seconds}, rig={"kind": kind, "end_stops": False})
+            motion={"duration_s": seconds, "pga_of": "record"}, rig={"kind": kind, "end_stops": False})
         out[kind] = assemble.run(cfg)
         assert out[kind].summary["status"] != "unstable"
     E = out["twin"].entire
@@ -206,7 +206,7 @@ def test_yielding_mujoco_run_folder(tmp_path):
     from sstt_mj.outputs.run_folder import write_run
 
     cfg = RunConfig().replace(structure={"yield_drift_m": [0.002, 0, 0, 0, 0, 0]},
-                              motion={"duration_s": 2.0}, rig={"kind": "mujoco"})
+                              motion={"duration_s": 2.0, "pga_of": "record"}, rig={"kind": "mujoco"})
     result = assemble.run(cfg)
     folder = tmp_path / "run"
     write_run(result, folder)

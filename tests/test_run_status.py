@@ -22,8 +22,8 @@ from sstt_mj.outputs.summary import summary_table
 # dt = 100 ms with average acceleration (no Newmark limit) and the one-step lag: the
 # coupled response grows by orders of magnitude within 99 steps (183 m at the end before;
 # the every-100-steps check never ran)
-COARSE = {"integration": {"dt_s": 0.1, "beta": 0.25}, "motion": {"duration_s": 9.9}}
-FITS = {"motion": {"duration_s": 3.0, "highpass_hz": 0.5}, "cms": {"mass_kg": 140.0}}
+COARSE = {"integration": {"dt_s": 0.1, "beta": 0.25}, "motion": {"duration_s": 9.9, "pga_of": "record"}}
+FITS = {"motion": {"duration_s": 3.0, "pga_of": "record", "highpass_hz": 0.5}, "cms": {"mass_kg": 140.0}}
 """A test that fits the rig: 9.7 mm of stroke, no sample at capacity."""
 
 
@@ -106,7 +106,7 @@ def test_added_delay_at_force_capacity_is_limits_exceeded(tmp_path, capsys):
 
 
 def test_the_summary_table_and_report_say_the_status():
-    cfg = RunConfig().replace(motion={"duration_s": 5.0})
+    cfg = RunConfig().replace(motion={"duration_s": 5.0, "pga_of": "record"})
     s = assemble.run(cfg).summary        # the unfiltered motion: 264 mm of stroke
     assert s["status"] == status.LIMITS_EXCEEDED
     assert "LIMITS EXCEEDED: stroke" in summary_table(s)

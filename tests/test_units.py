@@ -28,7 +28,7 @@ CASES = {
 
 @pytest.fixture(scope="module", params=list(CASES))
 def written(request, tmp_path_factory):
-    cfg = RunConfig().replace(motion={"duration_s": 0.3}, **CASES[request.param])
+    cfg = RunConfig().replace(motion={"duration_s": 0.3, "pga_of": "record"}, **CASES[request.param])
     summary = run(cfg, keep_unstable=True).summary
     folder = tmp_path_factory.mktemp("units")
     files.write_summary(folder, summary)
@@ -96,7 +96,7 @@ def test_the_default_valve_limit_is_out_of_the_paper_cases_reach():
     so the run is the unlimited one bit for bit (the pinned TCU068-E numbers of
     test_paper_case_numbers.py, peak 200.6 V, are the same guard on the paper's record).
     An explicit limit below the peak clamps, and the status says so."""
-    cfg = RunConfig().replace(motion={"duration_s": 10.0})
+    cfg = RunConfig().replace(motion={"duration_s": 10.0, "pga_of": "record"})
     assert cfg.interface.command_limit_v == 500.0
     limited = run(cfg)
     unlimited = run(cfg.replace(interface={"command_limit_v": 0.0}))
