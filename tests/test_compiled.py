@@ -150,3 +150,22 @@ def test_floor_velocity_sum_is_numpys(n):
         qvel = rng.standard_normal(n + 2) * 10.0 ** rng.integers(-8, 8, n + 2)
         want = float(qvel[0] + qvel[1:n + 1].sum())
         assert compiled._floor_velocity(qvel, 0, 1, n) == want
+
+
+def test_twin_whole_steps_stop_as_the_python_loop_does(monkeypatch):
+    """The twin's whole compiled steps (structural side included) stop a run held at its
+    force capacity at the same check as the Python loop, with the same histories."""
+    cfg = _cfg(rig={"kind": "twin"}, actuator={"force_capacity_n": 150.0})
+    lp, H = _same(cfg, monkeypatch)
+    _, _, why, _ = _run(cfg, False, monkeypatch)
+    assert why is not None and "force capacity" in why
+
+
+def test_twin_whole_steps_not_used_with_a_compensator(monkeypatch):
+    cfg = _cfg(rig={"kind": "twin"}, compensator={"kind": "polynomial"})
+    _same(cfg, monkeypatch)
+    loop = build_loop(cfg, building_from(cfg))
+    fast = compiled.compiled_steps(loop.force_loop)
+    assert "compensator" in fast.whole_steps_reason(loop.steps)
+    loop = build_loop(_cfg(rig={"kind": "twin"}), building_from(_cfg()))
+    assert compiled.compiled_steps(loop.force_loop).whole_steps_reason(loop.steps) is None

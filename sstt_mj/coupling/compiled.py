@@ -65,21 +65,23 @@ EVENT_CAPACITY = 64
 (A_STEP1, A_STEP2, A_M, A_D, A_DGEMV, A_QPOS, A_QVEL, A_CTRL, A_SD, A_PASSIVE, A_BIAS,
  A_CONSTRAINT, A_CM, A_CXU, A_COUT, A_AM, A_AXU, A_AOUT, A_DBUF, A_NOISE, A_Z, A_SIGMA,
  A_RNZ_K, A_RNZ_R, A_AG, A_REF, A_CMD, A_FORCE, A_EVENTS, A_ZBUF, A_P, A_X, A_I,
- A_N) = range(34)
+ A_DDOT, A_TA, A_TB, A_TZ, A_TIN, A_CA, A_CB, A_CZ, A_CIN, A_SHEAR_ROW, A_TMP1, A_TMP2,
+ A_HU, A_HV, A_HA, A_HTABLE, A_HSEP, A_HCBA, A_HSHEAR, A_HREF, A_HACH, A_HSTROKE, A_HCMD,
+ A_N) = range(57)
 
 (P_CLIM, P_FGAIN, P_FLIM, P_FFRIC, P_CAP, P_RPISTON, P_RTABLE, P_KP, P_KD, P_H, P_STROKE,
  P_HA, P_HL, P_HVD, P_HBETA, P_HHS, P_F11, P_F12, P_F21, P_F22, P_G1, P_G2, P_HLIM, P_HD,
  P_HCL, P_HPS, P_HPR, P_HKQ, P_HDP0, P_HLAM, P_HRLAM, P_HFC, P_HVC, P_HB, P_DT,
- P_N) = range(36)
+ P_TDT, P_TCMS, P_TLIMSQ, P_N) = range(39)
 
 (X_FORCE, X_LVDT, X_SLAB, X_TIME, X_XG, X_VG, X_AFORCE, X_HP1, X_HP2, X_HX, X_HXD, X_HPF,
  X_HROD, X_HPEAKOUT, X_HPEAKP, X_HLOWP, X_OPEN_T, X_OPEN_SIDE, X_OPEN_V, X_OPEN_PEAK,
- X_STROKE, X_RATE, X_N) = range(23)
+ X_STROKE, X_RATE, X_TTABLE, X_TMRA, X_N) = range(25)
 
 (I_RIG, I_CTRL, I_HAS_CLIM, I_HAS_FLIM, I_CSAT, I_FSAT, I_CN, I_ACT, I_HAS_CAP, I_AN,
  I_DSAMPLES, I_DK, I_ACLAMPED, I_HSAT, I_HOUT, I_HSUB, I_TABLE, I_NRNZ, I_QP, I_VP, I_VT,
  I_V0, I_NFLOORS, I_UFORCE, I_UTABLE, I_SLOAD, I_STABLE, I_NOISY, I_NSENS, I_CELL, I_VM,
- I_STOPS, I_OPEN, I_EVC, I_SUBSTEPS, I_N) = range(36)
+ I_STOPS, I_OPEN, I_EVC, I_SUBSTEPS, I_TNI, I_TNC, I_N) = range(38)
 
 RIG_MUJOCO, RIG_TWIN = 0, 1
 CTRL_PASS, CTRL_FILTER, CTRL_FLOOR = 0, 1, 2
@@ -93,26 +95,27 @@ def _python_forced() -> bool:
 
 
 # ---- addresses of the C functions -------------------------------------------------------------
-def _c_functions() -> tuple[int, int, int]:
-    """Addresses of MuJoCo's ``mj_step1``, ``mj_step2`` and NumPy's ``cblas_dgemv``."""
+def _c_functions() -> tuple[int, int, int, int]:
+    """Addresses of MuJoCo's ``mj_step1``, ``mj_step2`` and NumPy's ``cblas_dgemv`` and
+    ``cblas_ddot``."""
     import mujoco
 
     lib = ctypes.CDLL(str(next(Path(mujoco.__file__).parent.glob("libmujoco.so*"))))
     step1 = ctypes.cast(lib.mj_step1, ctypes.c_void_p).value
     step2 = ctypes.cast(lib.mj_step2, ctypes.c_void_p).value
-    return step1, step2, _numpy_dgemv()
+    return (step1, step2, _numpy_blas("scipy_cblas_dgemv64_"),
+            _numpy_blas("scipy_cblas_ddot64_"))
 
 
-def _numpy_dgemv() -> int:
-    """The address of the ``cblas_dgemv`` that ``numpy.dot`` calls (NumPy's own OpenBLAS,
-    64-bit integers), checked on a product against ``numpy.dot``."""
+def _numpy_blas(name: str) -> int:
+    """The address of the BLAS function ``name`` of NumPy's own OpenBLAS (64-bit integers),
+    the one ``numpy.dot`` and ``@`` call (:func:`blas_reason` checks that they do)."""
     libs = Path(np.__file__).parent.parent / "numpy.libs"
     for path in sorted(libs.glob("libscipy_openblas64_*.so*")):
-        lib = ctypes.CDLL(str(path))
-        fn = getattr(lib, "scipy_cblas_dgemv64_", None)
+        fn = getattr(ctypes.CDLL(str(path)), name, None)
         if fn is not None:
             return ctypes.cast(fn, ctypes.c_void_p).value
-    raise OSError("NumPy's bundled OpenBLAS (scipy_cblas_dgemv64_) was not found")
+    raise OSError(f"NumPy's bundled OpenBLAS ({name}) was not found")
 
 
 # ---- C calls from compiled code -------------------------------------------------------------
@@ -183,7 +186,7 @@ def blas_reason() -> str | None:
     """None when the C functions are found and the BLAS routine gives ``numpy.dot``'s
     products to the bit (checked on random products of the loop's sizes), else why not."""
     try:
-        fn = _c_functions()[2]
+        fn, dot = _c_functions()[2:]
     except (OSError, StopIteration, AttributeError) as exc:
         return f"the C functions were not found ({exc})"
     rng = np.random.default_rng(16)
@@ -192,9 +195,17 @@ def blas_reason() -> str | None:
         x = rng.standard_normal(rows)
         y = np.zeros(rows + 1)
         _gemv_of(fn, M, x, y)
-        if not np.array_equal(y, np.dot(M, x)):
+        if not (np.array_equal(y, np.dot(M, x)) and np.array_equal(y, M @ x)):
             return "numpy.dot does not use the BLAS routine found (its sums differ)"
+        if _dot_of(dot, x, M[0]) != float(x @ M[0]) or _dot_of(dot, x, x) != x.dot(x):
+            return "numpy's dot product does not use the BLAS routine found"
     return None
+
+
+@numba.njit(cache=True)
+def _dot_of(fn, x, y):
+    """``x . y`` by the ``cblas_ddot`` at address ``fn`` (:func:`blas_reason`)."""
+    return _ddot(fn, x.shape[0], x.ctypes.data, y.ctypes.data)
 
 
 _BIG = 1 << 40   # the shape of a view whose length the kernel does not need (no bounds checks)
@@ -331,6 +342,12 @@ def structural_step(A, reference, at, substeps):
     P = numba.carray(_f64(A[A_P]), P_N)
     X = numba.carray(_f64(A[A_X]), X_N)
     I = numba.carray(_i64(A[A_I]), I_N)
+    return _samples(A, P, X, I, reference, at, substeps)
+
+
+@numba.njit(cache=True)
+def _samples(A, P, X, I, reference, at, substeps):
+    """:func:`structural_step` with the parameter and state arrays at hand."""
     on_mujoco = I[I_RIG] == RIG_MUJOCO
     ctrl_kind, cn = I[I_CTRL], I[I_CN]
     act_kind, an = I[I_ACT], I[I_AN]
@@ -494,6 +511,114 @@ def structural_step(A, reference, at, substeps):
     return u
 
 
+@intrinsic
+def _ddot(typingctx, fn, n, x, y):
+    """``x . y`` (``n`` doubles at addresses ``x`` and ``y``) by the ``cblas_ddot`` (64-bit
+    integers) at address ``fn``, as ``numpy`` takes a vector's dot product."""
+    sig = types.float64(types.int64, types.int64, types.int64, types.int64)
+
+    def codegen(context, builder, signature, args):
+        i64, f64 = ir.IntType(64), ir.DoubleType()
+        p = f64.as_pointer()
+        fnty = ir.FunctionType(f64, [i64, p, i64, p, i64])
+        inc = ir.Constant(i64, 1)
+        return builder.call(builder.inttoptr(args[0], fnty.as_pointer()),
+                            [args[1], builder.inttoptr(args[2], p), inc,
+                             builder.inttoptr(args[3], p), inc])
+    return sig, codegen
+
+
+@numba.njit(cache=True)
+def _newmark_step(gemv, A_, B_, z_, in_, t1_, t2_, rows, inputs):
+    """``Newmark.step``: ``z = A z + B inputs`` (two products, then their sum), in place."""
+    _dgemv(gemv, rows, rows, A_, z_, t1_)
+    _dgemv(gemv, rows, inputs, B_, in_, t2_)
+    z = numba.carray(_f64(z_), rows)
+    t1 = numba.carray(_f64(t1_), rows)
+    t2 = numba.carray(_f64(t2_), rows)
+    for i in range(rows):
+        z[i] = t1[i] + t2[i]
+
+
+@numba.njit(cache=True)
+def twin_steps(A, n0, n1, substeps):
+    """Structural steps ``n0 .. n1 - 1`` of the coupling loop on the numerical twin with the
+    linear Newmark computational floors and no compensator: the reference (last step's
+    base shear), the physics samples, the twin's step, its sample, the computational step,
+    the record of the step and the divergence test of every step (``StructuralSteps.
+    finish``). Returns ``n1``, or ``-m`` when the test of step ``m`` failed (the caller
+    looks at that step, as ``finish`` does)."""
+    P = numba.carray(_f64(A[A_P]), P_N)
+    X = numba.carray(_f64(A[A_X]), X_N)
+    I = numba.carray(_i64(A[A_I]), I_N)
+    gemv, dot = A[A_DGEMV], A[A_DDOT]
+    ag = numba.carray(_f64(A[A_AG]), _BIG)
+    tz = numba.carray(_f64(A[A_TZ]), _BIG)
+    tin = numba.carray(_f64(A[A_TIN]), 2)
+    cz = numba.carray(_f64(A[A_CZ]), _BIG)
+    cin = numba.carray(_f64(A[A_CIN]), 1)
+    hu = numba.carray(_f64(A[A_HU]), _BIG)
+    hv = numba.carray(_f64(A[A_HV]), _BIG)
+    ha = numba.carray(_f64(A[A_HA]), _BIG)
+    htable = numba.carray(_f64(A[A_HTABLE]), _BIG)
+    hsep = numba.carray(_f64(A[A_HSEP]), _BIG)
+    hcba = numba.carray(_f64(A[A_HCBA]), _BIG)
+    hshear = numba.carray(_f64(A[A_HSHEAR]), _BIG)
+    href = numba.carray(_f64(A[A_HREF]), _BIG)
+    hach = numba.carray(_f64(A[A_HACH]), _BIG)
+    hstroke = numba.carray(_f64(A[A_HSTROKE]), _BIG)
+    hcmd = numba.carray(_f64(A[A_HCMD]), _BIG)
+    ni, nc = I[I_TNI], I[I_TNC]
+    nfl = ni + nc
+    h, cms, limsq = P[P_TDT], P[P_TCMS], P[P_TLIMSQ]
+    for n in range(n0, n1):
+        r = hshear[n]
+        u = _samples(A, P, X, I, r, n * substeps, substeps)
+        force = X[X_AFORCE]
+        a_t = ag[(n + 1) * substeps]
+        # NumericalTwin._structural_step
+        X[X_TTABLE] = a_t
+        tin[0] = a_t
+        tin[1] = force
+        _newmark_step(gemv, A[A_TA], A[A_TB], A[A_TZ], A[A_TIN], A[A_TMP1], A[A_TMP2],
+                      3 * ni, 2)
+        acc = -force / cms - (a_t + tz[3 * ni - 1])
+        acc_sum = X[X_TMRA] + acc
+        X[X_STROKE] += h * X[X_RATE] + h * h / 4 * acc_sum
+        X[X_RATE] += h / 2 * acc_sum
+        X[X_TMRA] = acc
+        # its sample; ComputationalSubstructure.step on the separation acceleration
+        a_drive = tz[3 * ni - 1] + a_t
+        cin[0] = a_drive
+        _newmark_step(gemv, A[A_CA], A[A_CB], A[A_CZ], A[A_CIN], A[A_TMP1], A[A_TMP2],
+                      3 * nc, 1)
+        shear = _ddot(dot, 3 * nc, A[A_SHEAR_ROW], A[A_CZ])
+        # StructuralSteps._record of t_{n+1}
+        m = n + 1
+        row = m * nfl
+        for i in range(ni):
+            hu[row + i] = tz[i]
+            hv[row + i] = tz[ni + i]
+            ha[row + i] = tz[2 * ni + i] + a_t
+        for i in range(nc):
+            hu[row + ni + i] = tz[ni - 1] + cz[i]
+            hv[row + ni + i] = tz[2 * ni - 1] + cz[nc + i]
+            ha[row + ni + i] = a_drive + cz[2 * nc + i]
+        htable[m] = a_t
+        hsep[m] = a_drive
+        hcba[m] = a_drive
+        hshear[m] = shear
+        href[m] = r
+        hach[m] = force
+        hstroke[m] = X[X_STROKE]
+        hcmd[m] = u
+        # the divergence test of every step (StructuralSteps.finish)
+        sq = _ddot(dot, nfl, A[A_HU] + 8 * row, A[A_HU] + 8 * row)
+        if not (sq <= limsq and math.isfinite(shear) and math.isfinite(force)):
+            return -m
+    return n1
+
+
 # ---- building ---------------------------------------------------------------------------------
 def not_compiled_reason(rig, controller, check=None) -> str | None:
     """Why the force loop of ``rig`` and ``controller`` runs in Python, or None when the
@@ -590,7 +715,7 @@ class CompiledSteps:
         self.X = np.zeros(X_N)
         I = self.I = np.zeros(I_N, dtype=np.int64)
         A[A_P], A[A_X], A[A_I] = _addr(P), _addr(self.X), _addr(I)
-        A[A_STEP1], A[A_STEP2], A[A_DGEMV] = _c_functions()
+        A[A_STEP1], A[A_STEP2], A[A_DGEMV], A[A_DDOT] = _c_functions()
         self.mujoco = type(rig) is MuJoCoRig
         I[I_RIG] = RIG_MUJOCO if self.mujoco else RIG_TWIN
 
@@ -806,6 +931,66 @@ class CompiledSteps:
         if last is not None:
             fl = self.force_loop
             fl.command, fl.table_accel = last[0], self._ag.item(last[1])
+
+    # ---- whole structural steps on the twin ----------------------------------------------
+    def whole_steps_reason(self, steps) -> str | None:
+        """Why the structural side of the twin's steps runs in Python (``steps``: the run's
+        :class:`~sstt_mj.coupling.loop.StructuralSteps`), or None when :meth:`run_steps`
+        covers it: the linear twin, the linear Newmark computational floors, no
+        compensator, no cylinder to leave."""
+        from sstt_mj.computational import ComputationalSubstructure
+        from sstt_mj.structure.newmark import Newmark
+
+        comp = steps.comp
+        if self.mujoco:
+            return "the MuJoCo rig's structural side runs in Python"
+        if type(self.rig.nm) is not Newmark:
+            return "the twin's floors yield"
+        if type(comp) is not ComputationalSubstructure or type(comp.nm) is not Newmark:
+            return "computational floors other than the linear Newmark ones"
+        if steps.compensator is not None or steps.left_cylinder is not None:
+            return "a compensator (or a cylinder check) runs in Python"
+        return None
+
+    def bind_steps(self, steps, H) -> None:
+        """The twin's and the computational floors' integrators and the histories ``H``
+        for :meth:`run_steps` (after :meth:`bind`)."""
+        A, P, I, rig, comp = self.A, self.P, self.I, self.rig, steps.comp
+        ni, nc = rig.n_floors, comp.sub.ndof
+        I[I_TNI], I[I_TNC] = ni, nc
+        P[P_TDT], P[P_TCMS], P[P_TLIMSQ] = rig.dt, rig.cms_mass, steps._limit_sq
+        self._tmp = (np.zeros(3 * max(ni, nc)), np.zeros(3 * max(ni, nc)))
+        self._comp = comp
+        parts = ((A_TA, rig.nm.A), (A_TB, rig.nm.B), (A_TIN, rig._in), (A_CA, comp.nm.A),
+                 (A_CB, comp.nm.B), (A_CIN, comp._in), (A_SHEAR_ROW, comp.shear_row),
+                 (A_TMP1, self._tmp[0]), (A_TMP2, self._tmp[1]), (A_HU, H.u), (A_HV, H.v),
+                 (A_HA, H.a_abs), (A_HTABLE, H.table_accel), (A_HSEP, H.separation_accel),
+                 (A_HCBA, H.computational_base_accel), (A_HSHEAR, H.base_shear),
+                 (A_HREF, H.reference_force), (A_HACH, H.achieved_force),
+                 (A_HSTROKE, H.stroke), (A_HCMD, H.command))
+        for slot, arr in parts:
+            A[slot] = _addr(arr)
+        self._H = H
+
+    def run_steps(self, n0: int, n1: int, substeps: int) -> int:
+        """Structural steps ``n0 .. n1 - 1`` whole (:func:`twin_steps`); returns ``n1``,
+        or ``-m`` when the divergence test of step ``m`` failed (steps up to ``m``
+        recorded: the caller looks at it as :meth:`StructuralSteps.finish` does)."""
+        A, X, rig, comp = self.A, self.X, self.rig, self._comp
+        rig.nm.state = np.ascontiguousarray(rig.nm.state, dtype=np.float64)
+        comp.nm.state = np.ascontiguousarray(comp.nm.state, dtype=np.float64)
+        A[A_TZ], A[A_CZ] = _addr(rig.nm.state), _addr(comp.nm.state)
+        X[X_STROKE], X[X_RATE] = rig.stroke, rig.stroke_rate
+        X[X_TMRA], X[X_TTABLE] = rig._mass_rel_accel, rig.table_accel
+        m = twin_steps(A, n0, n1, substeps)
+        x = X.tolist()
+        rig.stroke, rig.stroke_rate = x[X_STROKE], x[X_RATE]
+        rig._mass_rel_accel, rig.table_accel = x[X_TMRA], x[X_TTABLE]
+        self.act.force = x[X_AFORCE]
+        done = abs(m)
+        if done > n0:
+            self._last = (self._H.command.item(done), done * substeps)
+        return m
 
     def peak_outside_stroke(self) -> float:
         """The hydraulic actuator's largest stroke outside the cylinder so far [m]."""

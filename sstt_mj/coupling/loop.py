@@ -314,6 +314,28 @@ class CouplingLoop:
         self.substeps, self.delay_steps = int(substeps), delay_steps
         self._fast = None
 
+    def _whole_steps(self, fast, H, N, progress, checkpoint, checkpoint_every_s) -> None:
+        """All ``N`` structural steps by ``fast.run_steps`` (compiled: the same numbers and
+        checks as the loop of :meth:`run`), in runs of ``CHECK_EVERY`` steps with the
+        force-capacity check, the progress and the checkpoints between them."""
+        steps, S, every = self.steps, self.substeps, StructuralSteps.CHECK_EVERY
+        next_checkpoint = time.monotonic() + checkpoint_every_s
+        n = 0
+        while n < N:
+            m = fast.run_steps(n, min(N, (n // every + 1) * every), S)
+            if m < 0:   # the every-step test failed at step -m: look as finish does
+                m = -m
+                steps._check_floors(H, m)
+            n = m
+            if n % every == 0:
+                steps._check_clamped(H, n)
+                if progress is not None and n % 1000 == 0:
+                    progress(n)
+                if checkpoint is not None and time.monotonic() >= next_checkpoint:
+                    fast.sync()
+                    checkpoint(H, n)
+                    next_checkpoint = time.monotonic() + checkpoint_every_s
+
     def _clamped_samples(self) -> int:
         if self._fast is not None:   # the compiled samples' counts into the actuator
             self._fast.sync()
@@ -410,7 +432,14 @@ class CouplingLoop:
                 steps.left_cylinder = _left_cylinder_of(fast, rig.actuator, left_cylinder)
         next_checkpoint = time.monotonic() + checkpoint_every_s
         try:
-            for n in range(N):
+            if fast is not None and fast.whole_steps_reason(steps) is None:
+                # the twin: whole structural steps compiled, checked every CHECK_EVERY
+                fast.bind_steps(steps, H)
+                self._whole_steps(fast, H, N, progress, checkpoint, checkpoint_every_s)
+                N_done = N
+            else:
+                N_done = 0
+            for n in range(N_done, N):
                 r = reference(H, n)
                 k0 = n * S
                 if exact:
