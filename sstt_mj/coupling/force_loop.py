@@ -13,6 +13,11 @@ through :meth:`ForceLoop.apply`), the real-time target of the hardware bridge
 (:mod:`hardware_bridge.target`) and the experiments on the rig (:mod:`sstt_mj.lab`). So they
 run the same arithmetic in the same order and reproduce each other to the bit.
 
+Compiled: :meth:`sstt_mj.coupling.loop.CouplingLoop.run` runs these samples as one
+numba-compiled call per structural step where :mod:`sstt_mj.coupling.compiled` covers the
+parts (the same operations in the same order: the same numbers to the bit); this class is
+the reference it is tested against, and what every other caller runs.
+
 Records: a caller that wants the fast histories passes ``record = (reference, command,
 force)``, three arrays; sample ``j`` of a call with ``at = k`` writes index ``k + j + 1``
 (the values of the sample that ends at ``t_{k+j+1}``: the reference and command held over

@@ -16,6 +16,12 @@ and once more over the whole histories at the end of the run, whatever its lengt
 (:meth:`StructuralSteps.end`), so that no run shorter than a check window, and no
 non-finite value anywhere, ends as if it had completed.
 
+Where :mod:`sstt_mj.coupling.compiled` covers the parts, :meth:`CouplingLoop.run` runs the
+physics samples of each step compiled, and on the linear twin without a compensator the
+whole structural step, with the same numbers to the bit (``SSTT_PYTHON_LOOP=1`` forces the
+Python loop); the parts' scalar states are written back before each check that reads them
+and at the end of the run.
+
 The structural side (the reference, the computational step, the record and the check) is
 :class:`StructuralSteps`, shared with the host of the hardware bridge
 (:mod:`hardware_bridge.host`), which runs the force loop on a real-time target instead.
