@@ -8,7 +8,9 @@ temporary run folder, renders it as ``sstt render`` does (overlay on, progress b
 and prints the wall time per frame of MuJoCo's drawing (``mujoco.Renderer``: the scene,
 the rasterization and reading the pixels back), the overlay, and the encoder (on its own
 thread, overlapping the drawing), and the real-time factor (simulated seconds per wall
-second; the goal: at least 1). Then it encodes the same number of frames it already holds
+second; the goal: at least 1), and the CPU time of the process (all its threads: MuJoCo,
+Mesa's rasterizer threads, the encoder) per frame, which says what a machine shared with
+other work would need. Then it encodes the same number of frames it already holds
 (no drawing) to time the encoder alone. Without a GPU, EGL is Mesa's llvmpipe, a software
 rasterizer: the OpenGL renderer string is printed too.
 """
@@ -55,9 +57,11 @@ def main():
         write_run(result, folder, recording=False)
         suffix = ".webm" if a.codec == "vp9" else ".mp4"
         tm: dict = {}
+        cpu0 = time.process_time()
         out = render.render_run(folder, folder / f"render{suffix}", fps=a.fps,
                                 width=width, height=height, codec=a.codec,
                                 quality=a.quality, progress=False, timings=tm)
+        cpu = time.process_time() - cpu0
         size = out.stat().st_size
         # the encoder alone, on frames already drawn (the video's own, decoded)
         import av
@@ -86,6 +90,9 @@ def main():
     print(f"total: {tm['total_s']:.2f} s wall, {1e3 * tm['total_s'] / n:.1f} ms/frame "
           f"(real time: {1e3 / a.fps:.1f}); real-time factor "
           f"{simulated / tm['total_s']:.2f} (goal >= 1)")
+    print(f"CPU time of the process (every thread): {1e3 * cpu / n:.1f} ms/frame; on "
+          f"{os.cpu_count()} free cores at least {1e3 * cpu / n / os.cpu_count():.1f} "
+          "ms/frame of wall time")
     print(f"limited by: {'drawing' if tm['render_s'] > tm['encode_s'] else 'encoding'}")
 
 
