@@ -214,11 +214,52 @@ def perturbed_block(chichi) -> str:
         kind = g["label"].split("=")[-1].strip()
         lines.append(f"| {kind} | {c['ok'] + c['limits exceeded']} / {c['unstable']} / "
                      f"{c['error']} | " + " | ".join(cells) + f" | {drive} |")
+    lines.append("")
+    lines.append(_goal_line(out, data))
     return ("\n".join(lines) + "\n\n(`sstt sweep examples/sweep_perturbed_hydraulic.toml`: "
             "20 draws of the hydraulic plant around the fitted set, each with each "
             "compensator; TCU068-E at 0.5 g high-passed at 0.5 Hz, 140 kg on average, the "
             "MuJoCo rig with its end stops; completed = ok or limits exceeded)\n\n"
             "![perturbed plants](docs/images/perturbed_box_metrics.png)")
+
+
+GOAL_PERCENT = 2.0
+"""The issue's goal: a compensator whose worst top-floor error over the draws stays under
+this [%]."""
+
+
+def _goal_line(out: Path, data: dict) -> str:
+    """Whether a compensator meets :data:`GOAL_PERCENT` in its worst draw; if none does,
+    the best one's driver and the range of it inside which the goal holds."""
+    import pandas as pd
+
+    df = pd.read_parquet(out / "results.parquet")
+    metric = "top_rms_disp_pct"
+    worst = {g["label"]: g["metrics"][metric]["worst"] for g in data["summary"]}
+    met = [k for k, w in worst.items() if w is not None and w < GOAL_PERCENT]
+    if met:
+        return ("Goal (worst draw under {:g} %): met by {}.".format(
+            GOAL_PERCENT, ", ".join(k.split("=")[-1].strip() for k in met)))
+    best = min((k for k in worst if worst[k] is not None), key=lambda k: worst[k])
+    kind = best.split("=")[-1].strip()
+    rank = next(d for d in data["drivers"][metric] if d["label"] == best)["ranking"]
+    top = next(r for r in rank if r["rho"] is not None)
+    g = df[df["compensator.kind"] == kind].sort_values(top["parameter"],
+                                                       ascending=top["rho"] > 0)
+    inside, limit = [], None
+    for _, row in g.iterrows():
+        if row[metric] >= GOAL_PERCENT:
+            break
+        inside.append(row[metric])
+        limit = row[top["parameter"]]
+    side = "up to" if top["rho"] > 0 else "from"
+    text = (f"Goal (worst draw under {GOAL_PERCENT:g} %): met by no compensator; the best, "
+            f"{kind}, reaches {worst[best]:.2f} % in its worst draw. Its errors are ordered "
+            f"by `{top['parameter']}` (Spearman rho {top['rho']:+.2f})")
+    if inside:
+        text += (f": over the {len(inside)} draws with it {side} {limit:.4g} its worst is "
+                 f"{max(inside):.2f} %, inside the goal")
+    return text + "."
 
 
 def blocks(chichi) -> dict:
