@@ -381,7 +381,8 @@ def test_a_run_inside_the_stroke_is_not_stopped():
     # the in-stroke case: 140 kg, 0.5 Hz high-pass, end stops in place
     cfg = RunConfig().replace(rig={"kind": "mujoco"}, cms={"mass_kg": 140.0},
                               motion={"duration_s": 4.0, "pga_of": "record", "highpass_hz": 0.5},
-                              actuator={"model": "hydraulic"})
+                              actuator={"model": "hydraulic"},
+                              interface={"command_limit_v": 0.0})   # as measured: unclamped
     res = run(cfg)
     # completed, not stopped; beyond the spool's travel alone (see the run above)
     assert res.summary["status"] == "limits exceeded"

@@ -22,6 +22,9 @@ from sstt_mj.outputs.summary import summary_table
 # dt = 100 ms with average acceleration (no Newmark limit) and the one-step lag: the
 # coupled response grows by orders of magnitude within 99 steps (183 m at the end before;
 # the every-100-steps check never ran)
+UNCLAMPED = {"interface": {"command_limit_v": 0.0}}
+"""The valve command without its default clamp (500 V), as these force-capacity cases were
+measured: the clamp would keep the force loop off its capacity."""
 COARSE = {"integration": {"dt_s": 0.1, "beta": 0.25}, "motion": {"duration_s": 9.9, "pga_of": "record"}}
 FITS = {"motion": {"duration_s": 3.0, "pga_of": "record", "highpass_hz": 0.5}, "cms": {"mass_kg": 140.0}}
 """A test that fits the rig: 9.7 mm of stroke, no sample at capacity."""
@@ -45,7 +48,7 @@ def test_a_short_run_held_at_force_capacity_is_unstable():
     """The paper's controlled mass on the same coarse step: the actuator sits at its
     capacity for 363 of the 396 physics samples (the saturated limit cycle of an unstable
     force loop, which the clamp keeps bounded); the last, short window is checked."""
-    r = assemble.run(RunConfig().replace(**COARSE), keep_unstable=True)
+    r = assemble.run(RunConfig().replace(**COARSE, **UNCLAMPED), keep_unstable=True)
     s = r.summary
     assert s["status"] == status.UNSTABLE and "force capacity" in s["reason"]
     physics = len(r.histories.force_fast) - 1
@@ -83,8 +86,11 @@ def test_added_delay_at_force_capacity_is_limits_exceeded(tmp_path, capsys):
     """`--added-delay 0.02 --duration 1.299`: 347 samples at force capacity (6.7 % of 5180,
     above the stated 1 %) and the stroke far beyond +-78 mm. Exit 0, 1 with --strict;
     named in summary.json, report.md and on stdout."""
-    args = ["run", "--added-delay", "0.02", "--duration", "1.299", "--quiet",
-            "--no-recording"]
+    unclamped = tmp_path / "unclamped.toml"   # as measured: no valve clamp (UNCLAMPED), the
+    unclamped.write_text("[interface]\ncommand_limit_v = 0.0\n"   # record scaled whole
+                         '[motion]\npga_of = "record"\n')
+    args = ["run", "--config", str(unclamped), "--added-delay", "0.02", "--duration",
+            "1.299", "--quiet", "--no-recording"]
     assert main(args + ["--out", str(tmp_path / "a")]) == 0
     printed = capsys.readouterr().out
     s = json.loads((tmp_path / "a" / "summary.json").read_text())

@@ -150,6 +150,7 @@ def test_unstable_points_are_recorded_and_mapped_and_errors_can_be_retried(tmp_p
     spec = write(tmp_path / "unstable.toml", f"""
 [base]
 motion = {{ duration_s = 3.0 }}
+interface = {{ command_limit_v = 0.0 }}   # as measured: no valve clamp (its default 500 V)
 [grid]
 "cms.mass_kg" = [40.0, 80.0]
 "interface.added_delay_s" = [0.0, 0.08]

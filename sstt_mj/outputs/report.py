@@ -50,7 +50,10 @@ def warnings(cfg, summary: dict) -> list[str]:
         out.append(f"The actuator force reached its capacity of {cfg.actuator.force_capacity_n:.0f} N "
                    f"on {act['clamped_samples']} samples.")
     if ctrl.get("saturated_samples"):
-        out.append(f"The valve command saturated on {ctrl['saturated_samples']} samples.")
+        own = cfg.controller.file or cfg.controller.class_name   # it carries its own limit
+        limit = 0.0 if own else cfg.interface.command_limit_v
+        out.append(f"The valve command saturated on {ctrl['saturated_samples']} samples"
+                   + (f" (at +-{limit:g} V, interface.command_limit_v)." if limit else "."))
     for key, what in (("spool_saturated_samples", "the servo-valve spool sat at its travel"),
                       ("out_of_stroke_samples", "the piston was outside the cylinder")):
         if act.get(key):
