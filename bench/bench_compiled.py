@@ -204,8 +204,8 @@ def report(r: dict) -> str:
                  f"{t['twin_python']:.3f} s (ratio {t['entire'] / t['twin_python']:.2f})")
     if "cli" in r:
         c = r["cli"]
-        lines.append(f"sstt run (embedded default, fresh process): first {c['cli_first']:.2f} s"
-                     f" (empty numba cache), later {c['cli_later']:.2f} s "
+        lines.append(f"a fresh process's `sstt run` (embedded default): first "
+                     f"{c['cli_first']:.2f} s (empty numba cache), later {c['cli_later']:.2f} s "
                      f"(ratio later / first {c['cli_later'] / c['cli_first']:.2f})")
         lines.append(f"a 0.1 s run in a fresh process: first {c['short_first']:.2f} s (compile),"
                      f" later {c['short_later']:.2f} s (cache): the compile costs "
