@@ -43,7 +43,7 @@ def captured(monkeypatch):
     save = figures.save
 
     def spy(fig, path):
-        written = save(fig, path)   # drawn: the tick labels are set
+        fig.canvas.draw()   # a full draw: the layout is final, the tick labels are set
         axes = []
         for ax in fig.axes:
             if not ax.get_visible():
@@ -54,8 +54,10 @@ def captured(monkeypatch):
                          "ticks": [t.get_text() for t in ax.get_xticklabels()
                                    + ax.get_yticklabels()]})
         suptitle = fig._suptitle.get_text() if fig._suptitle else ""
-        out.append((path, axes, suptitle))
-        return written
+        # the box of everything drawn, after the layout of the draw [inch]
+        box = fig.get_tightbbox(fig.canvas.get_renderer())
+        out.append((path, axes, suptitle, box))
+        return save(fig, path)
 
     monkeypatch.setattr(figures, "save", spy)
     return out
@@ -63,9 +65,20 @@ def captured(monkeypatch):
 
 def check(captured, expected_names):
     """The checks of the module docstring on every captured figure."""
-    names = {p.name for p, _, _ in captured}
+    from PIL import Image
+
+    names = {p.name for p, *_ in captured}
     assert names >= set(expected_names), names
-    for path, axes, suptitle in captured:
+    for path, axes, suptitle, box in captured:
+        # the PNG is cropped to that box plus 0.1 inch a side, at 150 dpi: nothing drawn
+        # (legend, colour bar, title) is cut off. 1.5 %: a constrained layout moves by a
+        # few pixels from one draw to the next (measured: 4 px of 650); a box measured
+        # before the layout cuts a title or a colour bar off (100 px and more)
+        with Image.open(path) as png:
+            size = png.size
+        want = ((box.width + 0.2) * figures.PNG_DPI, (box.height + 0.2) * figures.PNG_DPI)
+        for got, w in zip(size, want):
+            assert abs(got - w) <= max(2.0, 0.015 * w), (path.name, size, want)
         labels = [a[k] for a in axes for k in ("x", "y") if a[k]]
         assert labels, path.name   # a categorical axis (the plan's rows, box groups) has none
         lengths = set()
@@ -97,7 +110,7 @@ def check(captured, expected_names):
 
 def test_run_folder_figures(captured, tmp_path):
     """A 1.5 s yielding twin run: its six figures (four, the strong-motion zoom, the loop)."""
-    cfg = RunConfig().replace(motion={"duration_s": 1.5},
+    cfg = RunConfig().replace(motion={"duration_s": 1.5, "pga_of": "record"},
                               structure={"yield_drift_m": [0.002, 0, 0, 0, 0, 0]})
     folder = tmp_path / "run"
     write_run(assemble.run(cfg), folder, recording=False)
@@ -167,7 +180,7 @@ def test_plan_figure(captured, tmp_path):
                         Measured("high-pass", cfg, cut, "ok", {}, 1.0), 3)], 2.0, 4)
     plan_figure(plan, tmp_path / "plan.png")
     check(captured, ["plan.png"])
-    (_, axes, _), = captured
+    (_, axes, _, _), = captured
     assert any("high-pass corner 1.6 Hz" in t for t in axes[0]["legend"])
 
 

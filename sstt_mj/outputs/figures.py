@@ -130,10 +130,13 @@ def setting_text(key: str, value) -> str:
 def legend_outside(ax, where: str = "right", **kw):
     """A legend beside (``where="right"``) or below (``"below"``) the axes, off the data."""
     kw.setdefault("fontsize", 8)
-    if where == "below":
+    if where == "below":   # 42 points under the axes: below the tick labels and the x label
+        from matplotlib.transforms import ScaledTranslation
+
         kw.setdefault("ncol", 3)
-        return ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.18), frameon=False,
-                         **kw)
+        shift = ScaledTranslation(0.0, -42.0 / 72.0, ax.figure.dpi_scale_trans)
+        return ax.legend(loc="upper center", bbox_to_anchor=(0.5, 0.0),
+                         bbox_transform=ax.transAxes + shift, frameon=False, **kw)
     return ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, **kw)
 
 
@@ -166,6 +169,8 @@ def save(fig, path) -> Path:
     path = Path(path)
     if fig.get_layout_engine() is None:
         fig.tight_layout()
+    else:   # constrained layout places the artists at a draw: before measuring the box
+        fig.draw_without_rendering()
     for k, ax in enumerate(fig.axes):
         ax.xaxis.label.set_gid(f"xlabel-{k}")
         ax.yaxis.label.set_gid(f"ylabel-{k}")
