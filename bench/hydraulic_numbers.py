@@ -190,6 +190,11 @@ def perturbed_block(chichi) -> str:
     # runs/readme_perturbed to measure it again
     if not (out / "distribution.json").exists():
         run_sweep(spec, out, progress=False, log=lambda *a, **k: None)
+    else:   # the statistics and the figure again, from the finished study's table
+        from sstt_mj.sweep.distribution import write_distribution
+
+        old = json.loads((out / "distribution.json").read_text())
+        write_distribution(out / "results.parquet", out, old["groups_by"], old["parameters"])
     data = json.loads((out / "distribution.json").read_text())
     images = ROOT / "docs" / "images"
     images.mkdir(parents=True, exist_ok=True)
