@@ -43,7 +43,10 @@ def captured(monkeypatch):
     save = figures.save
 
     def spy(fig, path):
-        fig.canvas.draw()   # a full draw: the layout is final, the tick labels are set
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        written = save(fig, path)   # drawn (twice): the layout is final, the ticks are set
+        canvas = FigureCanvasAgg(fig)   # save closed the figure: a canvas to measure with
         axes = []
         for ax in fig.axes:
             if not ax.get_visible():
@@ -55,9 +58,9 @@ def captured(monkeypatch):
                                    + ax.get_yticklabels()]})
         suptitle = fig._suptitle.get_text() if fig._suptitle else ""
         # the box of everything drawn, after the layout of the draw [inch]
-        box = fig.get_tightbbox(fig.canvas.get_renderer())
+        box = fig.get_tightbbox(canvas.get_renderer())
         out.append((path, axes, suptitle, box))
-        return save(fig, path)
+        return written
 
     monkeypatch.setattr(figures, "save", spy)
     return out

@@ -84,12 +84,13 @@ def test_scene_holds_the_rig_and_the_computational_floors(run_folder):
 
 
 def test_the_folder_holds_no_temporary_file(run_folder):
-    """Every file was written to a temporary name and moved into place: none is left over."""
+    """Every file was written to a temporary name and moved into place: none is left over
+    (a temporary name starts with a dot), and every figure has its SVG beside it."""
     names = sorted(p.name for p in run_folder.iterdir())
+    figures = ["interface_force", "top_floor", "stroke", "ground_motion", "strong_motion"]
     assert names == sorted(["config.toml", "histories.npz", "summary.json", "recording.rrd",
-                            "report.md", "interface_force.png", "top_floor.png",
-                            "stroke.png", "ground_motion.png", "sstt-run.json",
-                            "table_drive.csv"])
+                            "report.md", "sstt-run.json", "table_drive.csv"]
+                           + [f"{f}.{ext}" for f in figures for ext in ("png", "svg")])
 
 
 def test_the_table_moves_by_the_double_integral_of_its_acceleration(run_folder):
