@@ -33,7 +33,7 @@ def args(spec, out, *extra):
 
 SMALL = """
 [base]
-motion = { duration_s = 4.0 }
+motion = { duration_s = 4.0, pga_of = "record" }
 [grid]
 "cms.mass_kg" = [40.0, 80.0]
 interface.added_delay_s = [0.0, 0.005]
@@ -115,7 +115,7 @@ def test_local_pool_and_dask_cluster_give_the_same_table(tmp_path):
 def test_killed_sweep_resumes_without_rerunning_finished_points(tmp_path):
     spec = write(tmp_path / "six.toml", """
 [base]
-motion = { duration_s = 5.0 }
+motion = { duration_s = 5.0, pga_of = "record" }
 [grid]
 "cms.mass_kg" = [30.0, 50.0, 70.0, 90.0, 110.0, 130.0]
 """)
@@ -149,7 +149,7 @@ motion = { duration_s = 5.0 }
 def test_unstable_points_are_recorded_and_mapped_and_errors_can_be_retried(tmp_path):
     spec = write(tmp_path / "unstable.toml", f"""
 [base]
-motion = {{ duration_s = 3.0 }}
+motion = {{ duration_s = 3.0, pga_of = "record" }}
 interface = {{ command_limit_v = 0.0 }}   # as measured: no valve clamp (its default 500 V)
 [grid]
 "cms.mass_kg" = [40.0, 80.0]
@@ -189,7 +189,7 @@ interface = {{ command_limit_v = 0.0 }}   # as measured: no valve clamp (its def
 
 def test_a_point_on_a_real_record(ground_motions_dir):
     record = ground_motions_dir / "RSN1505_CHICHI_TCU068-E.AT2"
-    cfg = RunConfig().replace(motion={"file": str(record), "duration_s": 3.0})
+    cfg = RunConfig().replace(motion={"file": str(record), "duration_s": 3.0, "pga_of": "record"})
     row = run_point(cfg.to_dict())
     assert row["status"] == "ok", row["error"]
     assert "TCU068" in row["motion_name"] and row["scale_factor"] > 0

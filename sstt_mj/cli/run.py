@@ -132,14 +132,14 @@ def cmd_run(a) -> int:
     out = a.out or _default_out(cfg)
     prepared = assemble.prepared_motion(cfg)
     motion = prepared.motion
-    if "warning" in prepared.window:
+    assemble.building_from(cfg)   # configuration errors before the folder is touched
+    run_folder.prepare(out, overwrite=a.overwrite, config=cfg)
+    if "warning" in prepared.window:   # after every error that stops the run before it starts
         print(f"sstt run: warning: {prepared.window['warning']}", file=sys.stderr)
     if cfg.motion.pga_of == "record" and (cfg.motion.start_s or cfg.motion.duration_s):
         print("sstt run: note: motion.pga_of = 'record': the window keeps the scale factor "
               "of the whole record (a configuration without schema = "
               "'sstt_mj.config/2' reads motion.duration_s so)", file=sys.stderr)
-    assemble.building_from(cfg)   # configuration errors before the folder is touched
-    run_folder.prepare(out, overwrite=a.overwrite, config=cfg)
     steps = int(motion.duration / cfg.integration.dt_s)
     bar = tqdm(total=steps, unit="step", desc="sstt run", disable=a.quiet,
                file=sys.stderr, mininterval=0.5)
