@@ -55,7 +55,7 @@ def peak_relative(a, b) -> float:
 # ---------------------------------------------------------------- summary.json's engine
 
 def test_summary_names_the_engine(tmp_path):
-    cfg = RunConfig().replace(motion={"duration_s": 0.2})
+    cfg = RunConfig().replace(motion={"duration_s": 0.2, "pga_of": "record"})
     s = assemble.run(cfg).summary["computational"]
     assert s["engine"] == "newmark" and s["model"] == "floors 3-6 of [structure]"
     assert "Newton" not in s["integrator"]
@@ -94,7 +94,7 @@ def test_matrices_file_on_the_mujoco_rig_equals_the_builtin(tmp_path):
     """The paper's upper floors as matrices on the MuJoCo rig: the same Newmark algebra from
     the same matrices, so the run is the built-in one to round-off (measured: bit for
     bit); 1e-12 of peak leaves room for a different summation order only."""
-    cfg = RunConfig().replace(motion={"duration_s": 0.5}, rig={"kind": "mujoco"})
+    cfg = RunConfig().replace(motion={"duration_s": 0.5, "pga_of": "record"}, rig={"kind": "mujoco"})
     base = assemble.run(cfg)
     mat = assemble.run(cfg.replace(computational={"matrices_file": paper_matrices(tmp_path)}))
     for key in HISTORIES:
@@ -106,7 +106,7 @@ def test_matrices_file_on_the_mujoco_rig_equals_the_builtin(tmp_path):
 def test_opensees_on_the_mujoco_rig_equals_the_builtin():
     """OpenSees' Newmark on the paper's upper floors under the MuJoCo rig: the issue's bar
     1e-8 of peak (the two codes' linear Newmark, round-off apart: measured ~1e-15)."""
-    cfg = RunConfig().replace(motion={"duration_s": 0.5}, rig={"kind": "mujoco"})
+    cfg = RunConfig().replace(motion={"duration_s": 0.5, "pga_of": "record"}, rig={"kind": "mujoco"})
     base = assemble.run(cfg)
     osr = assemble.run(cfg.replace(computational={"engine": "opensees"}))
     assert osr.summary["computational"]["engine"] == "opensees"
@@ -245,7 +245,7 @@ def test_trapezoidal_z_with_opensees_yielding_floors_is_refused():
     """OpenSees' BoucWen updates z by backward Euler: asking for the trapezoidal update
     with a yielding computational story and engine = "opensees" would silently run another
     scheme, so it is refused naming the key; a yielding story on the rig only is fine."""
-    cfg = RunConfig().replace(motion={"duration_s": 0.1}, computational={"engine": "opensees"},
+    cfg = RunConfig().replace(motion={"duration_s": 0.1, "pga_of": "record"}, computational={"engine": "opensees"},
                               structure={"yield_drift_m": [0, 0, 0.002, 0, 0, 0],
                                          "bouc_wen_integration": "trapezoidal"})
     with pytest.raises(ConfigError, match=r"^structure\.bouc_wen_integration: 'trapezoidal' "
