@@ -10,6 +10,8 @@ warnings) and the actuator's and the controller's states and counters after the 
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -19,6 +21,7 @@ from sstt_mj.coupling import compiled
 from sstt_mj.coupling.loop import UnstableRunError
 
 DURATION_S = 2.0
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _run(cfg: RunConfig, python: bool, monkeypatch):
@@ -150,6 +153,14 @@ def test_floor_velocity_sum_is_numpys(n):
         qvel = rng.standard_normal(n + 2) * 10.0 ** rng.integers(-8, 8, n + 2)
         want = float(qvel[0] + qvel[1:n + 1].sum())
         assert compiled._floor_velocity(qvel, 0, 1, n) == want
+
+
+def test_twin_yielding(monkeypatch):
+    """Yielding stories on the twin: the samples compiled, its hysteretic floors' step in
+    Python (examples/building_yielding.toml, 1 s)."""
+    cfg = RunConfig.load(ROOT / "examples" / "building_yielding.toml")
+    cfg = cfg.replace(motion={"duration_s": 1.0}, rig={"kind": "twin"})
+    _same(cfg, monkeypatch)
 
 
 def test_twin_whole_steps_stop_as_the_python_loop_does(monkeypatch):

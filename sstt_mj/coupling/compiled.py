@@ -18,12 +18,19 @@ the histories are those of the Python path to the bit (``tests/test_compiled.py`
   their seeded noise (the rig's own ``numpy.random.Generator``, the samples of a structural
   step drawn at once: the same numbers in the same order),
   the flexible mount's load cell, the end-stop bookkeeping; on the numerical twin the
-  actuator samples (its floors' Newmark step stays in Python, once per structural step);
+  actuator samples (its floors' step in Python once per structural step);
 * the records of the reference, command and load cell at the physics rate.
 
-The state-space products go through the very BLAS routine ``numpy.dot`` uses
-(``cblas_dgemv`` of NumPy's bundled OpenBLAS, by its address), since a plain loop sums in
-another order and differs in the last bits. No global state: no MuJoCo callback is
+On the linear twin with the linear Newmark computational floors and no compensator (the
+paper case) :meth:`CompiledSteps.run_steps` goes further: whole structural steps
+(:func:`twin_steps`: the samples, both Newmark steps, the record of the step in the
+histories, the every-step divergence test), the coupling loop doing the checks of every
+100 steps between two calls.
+
+The state-space products go through the very BLAS routines ``numpy.dot`` and ``@`` use
+(``cblas_dgemv`` and ``cblas_ddot`` of NumPy's bundled OpenBLAS, by their addresses;
+:func:`blas_reason` checks them against numpy at the start of each run), since a plain loop
+sums in another order and differs in the last bits. No global state: no MuJoCo callback is
 installed (``mjcb_control`` is one per process); each :class:`CompiledSteps` holds its
 parts' addresses in its own arrays.
 
