@@ -69,7 +69,7 @@ def test_a_killed_run_leaves_an_incomplete_folder_with_its_checkpoint(tmp_path, 
     assert "--overwrite" in _error(capsys)
     assert main(short + ["--overwrite"]) == 0
     assert not (out / files.INCOMPLETE).exists() and (out / files.SUMMARY).is_file()
-    assert sorted(p.name for p in out.iterdir() if p.suffix != ".png") == sorted(
+    assert sorted(p.name for p in out.iterdir() if p.suffix not in (".png", ".svg")) == sorted(
         [files.CONFIG, files.HISTORIES, files.SUMMARY, files.REPORT, files.MARKER,
          "table_drive.csv"])
 
