@@ -172,6 +172,27 @@ def test_twin_whole_steps_stop_as_the_python_loop_does(monkeypatch):
     assert why is not None and "force capacity" in why
 
 
+def test_mujoco_whole_steps_with_a_compensator_kept_python(monkeypatch):
+    """A compensator keeps the structural side in Python (the samples compiled)."""
+    cfg = _cfg(rig={"kind": "mujoco", "end_stops": False, "force_noise_rms_n": 5.0},
+               compensator={"kind": "polynomial"})
+    _same(cfg, monkeypatch)
+    loop = build_loop(cfg, building_from(cfg))
+    fast = compiled.compiled_steps(loop.force_loop)
+    assert "compensator" in fast.whole_steps_reason(loop.steps)
+
+
+def test_mujoco_hydraulic_leaves_the_cylinder_as_in_python(monkeypatch):
+    """The cylinder test inside the whole compiled steps stops the run at the same step,
+    with the same reason and histories (the stroke leaves a 40 mm cylinder)."""
+    cfg = _cfg(rig={"kind": "mujoco", "end_stops": False}, cms={"stroke_limit_m": 0.04},
+               actuator={"model": "hydraulic", "hydraulic": {"half_stroke_m": 0.04}})
+    cfg = cfg.replace(motion={"duration_s": 4.0})
+    _same(cfg, monkeypatch)
+    _, _, why, _ = _run(cfg, False, monkeypatch)
+    assert why is not None and "left the cylinder" in why
+
+
 def test_twin_whole_steps_not_used_with_a_compensator(monkeypatch):
     cfg = _cfg(rig={"kind": "twin"}, compensator={"kind": "polynomial"})
     _same(cfg, monkeypatch)

@@ -21,11 +21,12 @@ the histories are those of the Python path to the bit (``tests/test_compiled.py`
   actuator samples (its floors' step in Python once per structural step);
 * the records of the reference, command and load cell at the physics rate.
 
-On the linear twin with the linear Newmark computational floors and no compensator (the
-paper case) :meth:`CompiledSteps.run_steps` goes further: whole structural steps
-(:func:`twin_steps`: the samples, both Newmark steps, the record of the step in the
-histories, the every-step divergence test), the coupling loop doing the checks of every
-100 steps between two calls.
+With the linear Newmark computational floors and no compensator (the paper case, on the
+linear twin or the MuJoCo rig) :meth:`CompiledSteps.run_steps` goes further: whole
+structural steps (:func:`twin_steps`: the samples, the twin's Newmark step or the MuJoCo
+rig's sensors read as :meth:`MuJoCoRig.sample` reads them, the computational Newmark step,
+the record of the step in the histories, the every-step divergence and cylinder tests),
+the coupling loop doing the checks of every 100 steps between two calls.
 
 The state-space products go through the very BLAS routines ``numpy.dot`` and ``@`` use
 (``cblas_dgemv`` and ``cblas_ddot`` of NumPy's bundled OpenBLAS, by their addresses;
@@ -74,12 +75,12 @@ EVENT_CAPACITY = 64
  A_RNZ_K, A_RNZ_R, A_AG, A_REF, A_CMD, A_FORCE, A_EVENTS, A_ZBUF, A_P, A_X, A_I,
  A_DDOT, A_TA, A_TB, A_TZ, A_TIN, A_CA, A_CB, A_CZ, A_CIN, A_SHEAR_ROW, A_TMP1, A_TMP2,
  A_HU, A_HV, A_HA, A_HTABLE, A_HSEP, A_HCBA, A_HSHEAR, A_HREF, A_HACH, A_HSTROKE, A_HCMD,
- A_N) = range(57)
+ A_SUMB, A_SU, A_SV, A_SA, A_SACC, A_N) = range(62)
 
 (P_CLIM, P_FGAIN, P_FLIM, P_FFRIC, P_CAP, P_RPISTON, P_RTABLE, P_KP, P_KD, P_H, P_STROKE,
  P_HA, P_HL, P_HVD, P_HBETA, P_HHS, P_F11, P_F12, P_F21, P_F22, P_G1, P_G2, P_HLIM, P_HD,
  P_HCL, P_HPS, P_HPR, P_HKQ, P_HDP0, P_HLAM, P_HRLAM, P_HFC, P_HVC, P_HB, P_DT,
- P_TDT, P_TCMS, P_TLIMSQ, P_N) = range(39)
+ P_TDT, P_TCMS, P_TLIMSQ, P_TLBOUND, P_N) = range(40)
 
 (X_FORCE, X_LVDT, X_SLAB, X_TIME, X_XG, X_VG, X_AFORCE, X_HP1, X_HP2, X_HX, X_HXD, X_HPF,
  X_HROD, X_HPEAKOUT, X_HPEAKP, X_HLOWP, X_OPEN_T, X_OPEN_SIDE, X_OPEN_V, X_OPEN_PEAK,
@@ -88,7 +89,8 @@ EVENT_CAPACITY = 64
 (I_RIG, I_CTRL, I_HAS_CLIM, I_HAS_FLIM, I_CSAT, I_FSAT, I_CN, I_ACT, I_HAS_CAP, I_AN,
  I_DSAMPLES, I_DK, I_ACLAMPED, I_HSAT, I_HOUT, I_HSUB, I_TABLE, I_NRNZ, I_QP, I_VP, I_VT,
  I_V0, I_NFLOORS, I_UFORCE, I_UTABLE, I_SLOAD, I_STABLE, I_NOISY, I_NSENS, I_CELL, I_VM,
- I_STOPS, I_OPEN, I_EVC, I_SUBSTEPS, I_TNI, I_TNC, I_N) = range(38)
+ I_STOPS, I_OPEN, I_EVC, I_SUBSTEPS, I_TNI, I_TNC, I_Q0, I_STACC, I_SPISTON, I_LEFT,
+ I_N) = range(42)
 
 RIG_MUJOCO, RIG_TWIN = 0, 1
 CTRL_PASS, CTRL_FILTER, CTRL_FLOOR = 0, 1, 2
@@ -549,12 +551,12 @@ def _newmark_step(gemv, A_, B_, z_, in_, t1_, t2_, rows, inputs):
 
 @numba.njit(cache=True)
 def twin_steps(A, n0, n1, substeps):
-    """Structural steps ``n0 .. n1 - 1`` of the coupling loop on the numerical twin with the
-    linear Newmark computational floors and no compensator: the reference (last step's
-    base shear), the physics samples, the twin's step, its sample, the computational step,
-    the record of the step and the divergence test of every step (``StructuralSteps.
-    finish``). Returns ``n1``, or ``-m`` when the test of step ``m`` failed (the caller
-    looks at that step, as ``finish`` does)."""
+    """Structural steps ``n0 .. n1 - 1`` of the coupling loop (the numerical twin or the
+    MuJoCo rig, the linear Newmark computational floors, no compensator): the reference
+    (last step's base shear), the physics samples, the twin's step or the rig's sensors,
+    the computational step, the record of the step and the tests of every step
+    (``StructuralSteps.finish``). Returns ``n1``, or ``-m`` when a test of step ``m``
+    failed (the caller looks at that step, as ``finish`` does)."""
     P = numba.carray(_f64(A[A_P]), P_N)
     X = numba.carray(_f64(A[A_X]), X_N)
     I = numba.carray(_i64(A[A_I]), I_N)
@@ -578,11 +580,64 @@ def twin_steps(A, n0, n1, substeps):
     ni, nc = I[I_TNI], I[I_TNC]
     nfl = ni + nc
     h, cms, limsq = P[P_TDT], P[P_TCMS], P[P_TLIMSQ]
+    on_mujoco = I[I_RIG] == RIG_MUJOCO
+    sd = numba.carray(_f64(A[A_SD]), _BIG)
+    noise = numba.carray(_f64(A[A_NOISE]), _BIG)
+    su = numba.carray(_f64(A[A_SU]), _BIG)
+    sv = numba.carray(_f64(A[A_SV]), _BIG)
+    sa = numba.carray(_f64(A[A_SA]), _BIG)
+    sacc = numba.carray(_i64(A[A_SACC]), _BIG)
+    zbuf0 = A[A_ZBUF]
+    step_noise = 8 * substeps * I[I_NSENS]
     for n in range(n0, n1):
         r = hshear[n]
+        A[A_ZBUF] = zbuf0 + (n - n0) * step_noise
         u = _samples(A, P, X, I, r, n * substeps, substeps)
         force = X[X_AFORCE]
         a_t = ag[(n + 1) * substeps]
+        m = n + 1
+        row = m * nfl
+        if on_mujoco:   # MuJoCoRig.sample, then the computational step and the record
+            _dgemv(gemv, ni, ni, A[A_SUMB], A[A_QPOS] + 8 * I[I_Q0], A[A_SU])
+            _dgemv(gemv, ni, ni, A[A_SUMB], A[A_QVEL] + 8 * I[I_V0], A[A_SV])
+            for i in range(ni):
+                sa[i] = sd[sacc[i]]
+            table = sd[I[I_STACC]]
+            true_sep = sa[ni - 1]
+            if I[I_NOISY]:
+                for i in range(ni):
+                    sa[i] += noise[1 + i]
+                table += noise[0]
+            stroke_meas = sd[I[I_SPISTON]] + noise[ni + 2]
+            a_drive = sa[ni - 1]
+            cin[0] = a_drive
+            _newmark_step(gemv, A[A_CA], A[A_CB], A[A_CZ], A[A_CIN], A[A_TMP1], A[A_TMP2],
+                          3 * nc, 1)
+            shear = _ddot(dot, 3 * nc, A[A_SHEAR_ROW], A[A_CZ])
+            for i in range(ni):
+                hu[row + i] = su[i]
+                hv[row + i] = sv[i]
+                ha[row + i] = sa[i]
+            for i in range(nc):
+                hu[row + ni + i] = su[ni - 1] + cz[i]
+                hv[row + ni + i] = sv[ni - 1] + cz[nc + i]
+                ha[row + ni + i] = a_drive + cz[2 * nc + i]
+            htable[m] = table
+            hsep[m] = true_sep
+            hcba[m] = a_drive
+            hshear[m] = shear
+            href[m] = r
+            hach[m] = X[X_FORCE]
+            hstroke[m] = stroke_meas
+            hcmd[m] = u
+            sq = _ddot(dot, nfl, A[A_HU] + 8 * row, A[A_HU] + 8 * row)
+            if I[I_LEFT] and X[X_HPEAKOUT] > P[P_TLBOUND]:
+                A[A_ZBUF] = zbuf0
+                return -m
+            if not (sq <= limsq and math.isfinite(shear) and math.isfinite(X[X_FORCE])):
+                A[A_ZBUF] = zbuf0
+                return -m
+            continue
         # NumericalTwin._structural_step
         X[X_TTABLE] = a_t
         tin[0] = a_t
@@ -601,8 +656,6 @@ def twin_steps(A, n0, n1, substeps):
                       3 * nc, 1)
         shear = _ddot(dot, 3 * nc, A[A_SHEAR_ROW], A[A_CZ])
         # StructuralSteps._record of t_{n+1}
-        m = n + 1
-        row = m * nfl
         for i in range(ni):
             hu[row + i] = tz[i]
             hv[row + i] = tz[ni + i]
@@ -623,6 +676,7 @@ def twin_steps(A, n0, n1, substeps):
         sq = _ddot(dot, nfl, A[A_HU] + 8 * row, A[A_HU] + 8 * row)
         if not (sq <= limsq and math.isfinite(shear) and math.isfinite(force)):
             return -m
+    A[A_ZBUF] = zbuf0
     return n1
 
 
@@ -686,6 +740,10 @@ def compiled_steps(force_loop) -> CompiledSteps | None:
     if not_compiled_reason(force_loop.rig, force_loop.controller, force_loop.check):
         return None
     return CompiledSteps(force_loop)
+
+
+StepsPerCheck = 100
+"""The longest run of :meth:`CompiledSteps.run_steps` (``StructuralSteps.CHECK_EVERY``)."""
 
 
 def _addr(a: np.ndarray) -> int:
@@ -949,26 +1007,47 @@ class CompiledSteps:
         from sstt_mj.structure.newmark import Newmark
 
         comp = steps.comp
-        if self.mujoco:
-            return "the MuJoCo rig's structural side runs in Python"
-        if type(self.rig.nm) is not Newmark:
+        if not self.mujoco and type(self.rig.nm) is not Newmark:
             return "the twin's floors yield"
         if type(comp) is not ComputationalSubstructure or type(comp.nm) is not Newmark:
             return "computational floors other than the linear Newmark ones"
-        if steps.compensator is not None or steps.left_cylinder is not None:
-            return "a compensator (or a cylinder check) runs in Python"
+        if steps.compensator is not None:
+            return "a compensator runs in Python"
+        if steps.left_cylinder is not None and self.I[I_ACT] != ACT_HYD:
+            return "a cylinder check of another actuator"
         return None
 
     def bind_steps(self, steps, H) -> None:
         """The twin's and the computational floors' integrators and the histories ``H``
         for :meth:`run_steps` (after :meth:`bind`)."""
+        from sstt_mj.experimental.hydraulic import CYLINDER_TOLERANCE_M
+
         A, P, I, rig, comp = self.A, self.P, self.I, self.rig, steps.comp
         ni, nc = rig.n_floors, comp.sub.ndof
         I[I_TNI], I[I_TNC] = ni, nc
-        P[P_TDT], P[P_TCMS], P[P_TLIMSQ] = rig.dt, rig.cms_mass, steps._limit_sq
+        P[P_TLIMSQ] = steps._limit_sq
         self._tmp = (np.zeros(3 * max(ni, nc)), np.zeros(3 * max(ni, nc)))
         self._comp = comp
-        parts = ((A_TA, rig.nm.A), (A_TB, rig.nm.B), (A_TIN, rig._in), (A_CA, comp.nm.A),
+        if self.mujoco:
+            S = len(self._zbuf)
+            rows = StepsPerCheck * (S // 2 + 1) + 2
+            if len(self._events) < rows:
+                self._events = np.zeros((rows, 4))
+                A[A_EVENTS] = _addr(self._events)
+            self._zbuf = np.zeros((StepsPerCheck * S, len(rig._sigma)))
+            A[A_ZBUF] = _addr(self._zbuf)
+            self._sacc = np.ascontiguousarray(rig._s_accel, dtype=np.int64)
+            I[I_Q0] = int(rig.model.joint("story1").qposadr[0])
+            I[I_STACC], I[I_SPISTON] = rig._s_table_accel, rig._s_piston
+            I[I_LEFT] = steps.left_cylinder is not None
+            if I[I_LEFT]:
+                P[P_TLBOUND] = self.act.cylinder_half_length_m + CYLINDER_TOLERANCE_M
+            twin = ((A_SUMB, rig._sum_below), (A_SU, rig._u), (A_SV, rig._v), (A_SA, rig._a),
+                    (A_SACC, self._sacc))
+        else:
+            P[P_TDT], P[P_TCMS] = rig.dt, rig.cms_mass
+            twin = ((A_TA, rig.nm.A), (A_TB, rig.nm.B), (A_TIN, rig._in))
+        parts = twin + ((A_CA, comp.nm.A),
                  (A_CB, comp.nm.B), (A_CIN, comp._in), (A_SHEAR_ROW, comp.shear_row),
                  (A_TMP1, self._tmp[0]), (A_TMP2, self._tmp[1]), (A_HU, H.u), (A_HV, H.v),
                  (A_HA, H.a_abs), (A_HTABLE, H.table_accel), (A_HSEP, H.separation_accel),
@@ -984,17 +1063,33 @@ class CompiledSteps:
         or ``-m`` when the divergence test of step ``m`` failed (steps up to ``m``
         recorded: the caller looks at it as :meth:`StructuralSteps.finish` does)."""
         A, X, rig, comp = self.A, self.X, self.rig, self._comp
-        rig.nm.state = np.ascontiguousarray(rig.nm.state, dtype=np.float64)
         comp.nm.state = np.ascontiguousarray(comp.nm.state, dtype=np.float64)
-        A[A_TZ], A[A_CZ] = _addr(rig.nm.state), _addr(comp.nm.state)
-        X[X_STROKE], X[X_RATE] = rig.stroke, rig.stroke_rate
-        X[X_TMRA], X[X_TTABLE] = rig._mass_rel_accel, rig.table_accel
-        m = twin_steps(A, n0, n1, substeps)
-        x = X.tolist()
-        rig.stroke, rig.stroke_rate = x[X_STROKE], x[X_RATE]
-        rig._mass_rel_accel, rig.table_accel = x[X_TMRA], x[X_TTABLE]
-        self.act.force = x[X_AFORCE]
-        done = abs(m)
+        A[A_CZ] = _addr(comp.nm.state)
+        if self.mujoco:
+            if self._noisy:   # the chunk's noise, in the Python path's order
+                state = rig._rng.bit_generator.state
+                rig._rng.standard_normal(out=self._zbuf[:(n1 - n0) * substeps])
+            m = twin_steps(A, n0, n1, substeps)
+            done = abs(m)
+            if self._noisy and done < n1:   # stopped early: draw only what was used
+                rig._rng.bit_generator.state = state
+                rig._rng.standard_normal(out=self._zbuf[:(done - n0) * substeps])
+            rig._force = X.item(X_FORCE)
+            rig._steps += (done - n0) * substeps
+            rig._sampled_at = -1
+            if self.I.item(I_EVC):
+                self._move_events()
+        else:
+            rig.nm.state = np.ascontiguousarray(rig.nm.state, dtype=np.float64)
+            A[A_TZ] = _addr(rig.nm.state)
+            X[X_STROKE], X[X_RATE] = rig.stroke, rig.stroke_rate
+            X[X_TMRA], X[X_TTABLE] = rig._mass_rel_accel, rig.table_accel
+            m = twin_steps(A, n0, n1, substeps)
+            x = X.tolist()
+            rig.stroke, rig.stroke_rate = x[X_STROKE], x[X_RATE]
+            rig._mass_rel_accel, rig.table_accel = x[X_TMRA], x[X_TTABLE]
+            self.act.force = x[X_AFORCE]
+            done = abs(m)
         if done > n0:
             self._last = (self._H.command.item(done), done * substeps)
         return m

@@ -17,8 +17,8 @@ and once more over the whole histories at the end of the run, whatever its lengt
 non-finite value anywhere, ends as if it had completed.
 
 Where :mod:`sstt_mj.coupling.compiled` covers the parts, :meth:`CouplingLoop.run` runs the
-physics samples of each step compiled, and on the linear twin without a compensator the
-whole structural step, with the same numbers to the bit (``SSTT_PYTHON_LOOP=1`` forces the
+physics samples of each step compiled, and with the linear Newmark computational floors
+and no compensator the whole structural step, with the same numbers to the bit (``SSTT_PYTHON_LOOP=1`` forces the
 Python loop); the parts' scalar states are written back before each check that reads them
 and at the end of the run.
 
@@ -329,9 +329,16 @@ class CouplingLoop:
         n = 0
         while n < N:
             m = fast.run_steps(n, min(N, (n // every + 1) * every), S)
-            if m < 0:   # the every-step test failed at step -m: look as finish does
+            if m < 0:   # a test of step -m failed: look at that step as finish does
                 m = -m
-                steps._check_floors(H, m)
+                if steps.left_cylinder is not None:
+                    reason = steps.left_cylinder()
+                    if reason is not None:
+                        raise UnstableRunError(float(H.t[m]), reason, H, m)
+                row, shear, force = H.u[m], H.base_shear[m], H.achieved_force[m]
+                if not (row.dot(row) <= steps._limit_sq and math.isfinite(shear)
+                        and math.isfinite(force)):
+                    steps._check_floors(H, m)
             n = m
             if n % every == 0:
                 steps._check_clamped(H, n)
@@ -439,7 +446,7 @@ class CouplingLoop:
         next_checkpoint = time.monotonic() + checkpoint_every_s
         try:
             if fast is not None and fast.whole_steps_reason(steps) is None:
-                # the twin: whole structural steps compiled, checked every CHECK_EVERY
+                # whole structural steps compiled, checked every CHECK_EVERY
                 fast.bind_steps(steps, H)
                 self._whole_steps(fast, H, N, progress, checkpoint, checkpoint_every_s)
                 N_done = N
