@@ -159,7 +159,7 @@ def make_maps(results_parquet, out_dir, x: str, y: str, metric: str | None = Non
     jobs = [("top_rms_disp_pct", "map_rms.png", "Stability: top-floor displacement error"),
             ("stroke_peak_mm", "map_stroke.png", "Feasibility: peak stroke of the CMS")]
     if metric and metric not in ("top_rms_disp_pct", "stroke_peak_mm"):
-        jobs.append((metric, f"map_{metric}.png", metric))
+        jobs.append((metric, f"map_{metric}.png", LABELS.get(metric, metric)))
     paths = []
     for col, name, title in jobs:
         cells = cell_table(df, x, y, col)
