@@ -698,7 +698,14 @@ def resolve_paths(data: dict, base_dir) -> dict:
     ``[controller]`` (``file``, a ``.py`` module of ``class``) made absolute against
     ``base_dir``, the folder of the file that names them."""
     data = _resolve_computational_paths(_resolve_input_paths(data, base_dir), base_dir)
-    sec = data.get("controller")
+    return _resolve_section_paths(data, base_dir, "controller", "file", "class")
+
+
+def _resolve_section_paths(data: dict, base_dir, section: str, file_key: str,
+                           module_key: str) -> dict:
+    """``data`` with ``[section]``'s relative ``file_key`` and the ``.py`` module of its
+    ``module_key`` (``path.py:Name``) made absolute against ``base_dir``."""
+    sec = data.get(section)
     if not isinstance(sec, dict):
         return data
     sec = dict(sec)
@@ -707,13 +714,13 @@ def resolve_paths(data: dict, base_dir) -> dict:
         p = Path(p).expanduser()
         return str(p if p.is_absolute() else (Path(base_dir) / p).resolve())
 
-    if isinstance(sec.get("file"), str) and sec["file"]:
-        sec["file"] = absolute(sec["file"])
-    spec = sec.get("class")
+    if isinstance(sec.get(file_key), str) and sec[file_key]:
+        sec[file_key] = absolute(sec[file_key])
+    spec = sec.get(module_key)
     if isinstance(spec, str) and ":" in spec and spec.rpartition(":")[0].endswith(".py"):
         module, _, name = spec.rpartition(":")
-        sec["class"] = f"{absolute(module)}:{name}"
-    return {**data, "controller": sec}
+        sec[module_key] = f"{absolute(module)}:{name}"
+    return {**data, section: sec}
 
 
 ENGINES = ("newmark", "opensees")
@@ -791,22 +798,8 @@ class ComputationalConfig:
 def _resolve_computational_paths(data: dict, base_dir) -> dict:
     """``[computational]``'s relative ``matrices_file`` and ``.py`` model made absolute
     against ``base_dir``."""
-    sec = data.get("computational")
-    if not isinstance(sec, dict):
-        return data
-    sec = dict(sec)
-
-    def absolute(p):
-        p = Path(p).expanduser()
-        return str(p if p.is_absolute() else (Path(base_dir) / p).resolve())
-
-    if isinstance(sec.get("matrices_file"), str) and sec["matrices_file"]:
-        sec["matrices_file"] = absolute(sec["matrices_file"])
-    spec = sec.get("opensees_model")
-    if isinstance(spec, str) and ":" in spec and spec.rpartition(":")[0].endswith(".py"):
-        module, _, name = spec.rpartition(":")
-        sec["opensees_model"] = f"{absolute(module)}:{name}"
-    return {**data, "computational": sec}
+    return _resolve_section_paths(data, base_dir, "computational", "matrices_file",
+                                  "opensees_model")
 
 
 def check_run_length(cfg, duration_s: float, source: str = "the record") -> int:

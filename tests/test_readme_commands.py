@@ -34,6 +34,7 @@ from pathlib import Path
 
 import pytest
 
+from net_probe import PROC, bound
 from sstt_mj.cli import main, parser
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -178,27 +179,6 @@ def test_make_demo_says_where_sstt_is():
 
 
 # --- start, probe, stop ----------------------------------------------------------------------
-PROC = Path("/proc/net")
-
-
-def bound(port: int, proto: str) -> set[str]:
-    """Local addresses of the sockets on ``port`` from the kernel's tables (TCP: listening)."""
-    out = set()
-    for name in (proto, proto + "6"):
-        path = PROC / name
-        if not path.exists():
-            continue
-        for line in path.read_text().splitlines()[1:]:
-            f = line.split()
-            addr, _, hex_port = f[1].partition(":")
-            if int(hex_port, 16) == port and (proto != "tcp" or f[3] == "0A"):
-                raw = bytes.fromhex(addr)
-                out.add(socket.inet_ntop(socket.AF_INET, raw[::-1]) if len(raw) == 4
-                        else socket.inet_ntop(socket.AF_INET6, b"".join(
-                            raw[i:i + 4][::-1] for i in range(0, 16, 4))))
-    return out
-
-
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

@@ -1,34 +1,24 @@
 """Parameter sweeps: spec validation, local vs Dask, resume after a kill, unstable points."""
 
-import argparse
 import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pandas as pd
 import pytest
 
 from sstt_mj.config import RunConfig
-from sstt_mj.cli.sweep import add_parser, cmd_sweep
+from sstt_mj.cli.sweep import cmd_sweep
 from sstt_mj.sweep.runner import load_spec, run_point, run_sweep
 from sstt_mj.sweep.maps import make_maps
+from sweep_helpers import args, write
 
 STRONG_DEN = [0.1, 34.4, 5.3394e3, 7.956e4, 0.0]
 """Controller denominator with 10x the loop gain: the force loop goes unstable."""
 
 
-def write(path: Path, text: str) -> Path:
-    path.write_text(text)
-    return path
-
-
-def args(spec, out, *extra):
-    p = argparse.ArgumentParser()
-    add_parser(p.add_subparsers(dest="command"))
-    return p.parse_args(["sweep", str(spec), "--out", str(out), "--quiet", *extra])
 
 
 SMALL = """

@@ -2,7 +2,6 @@
 worker outlives a killed sweep, a damaged part file is set aside, a huge grid is refused
 before it is built, and the exit code counts every status."""
 
-import argparse
 import os
 import signal
 import subprocess
@@ -13,23 +12,15 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from sstt_mj.cli.sweep import add_parser, cmd_sweep
+from sstt_mj.cli.sweep import cmd_sweep
 from sstt_mj.outputs.status import EXIT_ERROR, EXIT_OK, EXIT_STRICT, EXIT_UNSTABLE
 from sstt_mj.sweep.pool import WorkerDied, WorkerPool
 from sstt_mj.sweep.runner import exit_code, load_spec, run_sweep
+from sweep_helpers import args, write
 
 QUIET = dict(progress=False, log=lambda *_: None)
 
 
-def write(path: Path, text: str) -> Path:
-    path.write_text(text)
-    return path
-
-
-def args(spec, out, *extra):
-    p = argparse.ArgumentParser()
-    add_parser(p.add_subparsers(dest="command"))
-    return p.parse_args(["sweep", str(spec), "--out", str(out), "--quiet", *extra])
 
 
 THREE = """
