@@ -62,12 +62,13 @@ def fmt1(x):
 
 
 def results_table(chichi):
-    head = ("| motion | rig | interface | top RMS err. disp / vel / acc [%] | J1 [ms] | J2 [%] | "
+    head = ("| motion | rig | interface | status | top RMS err. disp / vel / acc [%] | J1 [ms] | "
+            "J2 [%] | "
             "J3 [%] | compat. table accel. [%] | compat. force [%] | peak stroke [mm] "
             "(limit +-78) | end-stop hits | table peak disp. [mm] |")
-    lines = [head, "|" + "---|" * 12]
+    lines = [head, "|" + "---|" * 13]
     if chichi is not None:
-        lines.append("| Chi-Chi (paper, station not stated) | paper's simulation | paper CMS | "
+        lines.append("| Chi-Chi (paper, station not stated) | paper's simulation | paper CMS | - | "
                      f"{PAPER['displacement']} / {PAPER['velocity']} / {PAPER['acceleration']} "
                      "| - | - | - | - | - | \"within its capabilities\" | - | - |")
     for mlabel, rlabel, ilabel, cfg in cases(chichi):
@@ -75,13 +76,15 @@ def results_table(chichi):
             s = assemble.run(cfg).summary
         except UnstableRunError as exc:
             lines.append(f"| {mlabel} | {rlabel} | {ilabel} | unstable: stopped at "
-                         f"t = {exc.time_s:.2f} s ({exc.detail}) | | | | | | | | |")
+                         f"t = {exc.time_s:.2f} s ({exc.detail}) | | | | | | | | | |")
             continue
         top = s["rms_error_percent"]["top"]
         j, st, c = s["interface_force"], s["stroke"], s["compatibility_percent"]
         hits = s.get("rig", {}).get("end_stop_hits")
+        status = s["status"] if s["status"] != "limits exceeded" else \
+            "limits exceeded: " + ", ".join(e["name"] for e in s["limits_exceeded"])
         lines.append(
-            f"| {mlabel} | {rlabel} | {ilabel} | {fmt(top['displacement'])} / "
+            f"| {mlabel} | {rlabel} | {ilabel} | {status} | {fmt(top['displacement'])} / "
             f"{fmt(top['velocity'])} / {fmt(top['acceleration'])} | {fmt1(j['J1_ms'])} | "
             f"{fmt(j['J2_percent'], 1)} | {fmt(j['J3_percent'], 1)} | "
             f"{fmt(c['experimental_acceleration'])} | {fmt(c['interface_force'])} | "
