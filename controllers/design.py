@@ -122,8 +122,8 @@ def design_report(plant, controller, rate_hz: float, discretization: str = "tust
 
 
 def bode_figure(path, cases, rate_hz: float, discretization: str = "tustin",
-                marks_hz=(), notes=None, title: str = "force loop, reference to measured force"
-                ) -> Path:
+                marks_hz=(), notes=None, title: str = "force loop, reference to measured force",
+                save=None) -> Path:
     """Bode plot PNG of reference-to-measured force, continuous and discrete loops.
 
     Parameters
@@ -137,6 +137,9 @@ def bode_figure(path, cases, rate_hz: float, discretization: str = "tustin",
         Frequencies [Hz] marked by a dotted vertical line.
     notes : dict {float: str} or None
         Text written along the line at a frequency [Hz].
+    save : callable(fig, path) -> path, or None
+        How to write the figure (``sstt design`` passes its PNG-and-SVG writer); None: a PNG
+        at 120 dpi.
     """
     import matplotlib
 
@@ -172,9 +175,11 @@ def bode_figure(path, cases, rate_hz: float, discretization: str = "tustin",
     ax_p.set_xlabel("frequency [Hz]")
     ax_g.set_title(title)
     ax_g.legend(fontsize=7)
-    fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    if save is not None:
+        return save(fig, path)
+    fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path

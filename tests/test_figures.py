@@ -151,6 +151,15 @@ def test_frequency_response_figures(captured, tmp_path):
     check(captured, ["rig_frf.png", "frf_fit.png"])
 
 
+def test_design_bode_figure(captured, tmp_path):
+    """``sstt design``'s Bode plot goes through the same writer (PNG and SVG)."""
+    from sstt_mj.cli import main
+
+    assert main(["design", "--out", str(tmp_path / "design")]) == 0
+    check(captured, ["bode.png"])
+    assert (tmp_path / "design" / "bode.svg").exists()
+
+
 def test_sweep_maps(captured, tmp_path):
     """Maps over two configuration keys and the box plots: the axes read in words."""
     from sstt_mj.sweep.maps import make_boxplots, make_maps

@@ -179,9 +179,12 @@ def cmd_design(a) -> int:
         print(line)
     bw = paper.CLAIMED_BANDWIDTH_HZ
     run_folder.claim(out, "sstt design", a.overwrite)
+    from sstt_mj.outputs.figures import save
+
     png = bode_figure(out / "bode.png", cases, rate, a.discretization,
                       marks_hz=(MINIMAL_LAG_UP_TO_HZ, bw),
                       notes={bw: f" {bw:g} Hz: paper's 'bandwidth'"},
-                      title="CMS force loop, reference to measured force (cf. paper Fig. 4)")
+                      title="CMS force loop, reference to measured force (cf. paper Fig. 4)",
+                      save=save)
     print(f"wrote {png}")
     return 0

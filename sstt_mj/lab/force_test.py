@@ -288,18 +288,31 @@ def figure(result: dict, path) -> Path:
     return figures.save(fig, path)
 
 
+MISMATCH_WORDS = {"mount_stiffness_n_per_m": ("mount stiffness", " N/m"),
+                  "mount_damping_ratio": ("mount damping ratio", ""),
+                  "piston_friction_n": ("seal friction", " N"),
+                  "force_noise_rms_n": ("load-cell noise", " N RMS"),
+                  "added_delay_s": ("added command delay", " s")}
+"""The printed name and unit of each plant mismatch of a force test's summary."""
+
+
 def format_summary(s: dict) -> str:
     m, an, d, fl = s["measured"], s["analytical"], s["displacement"], s["floor_force"]
     lines = [f"force test: {s['amplitude_n']:g} N at {s['frequency_hz']:g} Hz, "
              f"{s['duration_s']:g} s (fits from {s['steady_from_s']:g} s); {s['actuator']} "
              f"actuator (interaction compensation: {s['interaction']}), cylinder on a "
-             f"{s['base']} base; mismatch "
-             + ", ".join(f"{k} = {v:g}" for k, v in s["mismatch"].items()),
-             "                      amplitude ratio   phase lag [deg]"]
-    lines.append(f"  measured            {m['amplitude_ratio']:12.4f}   {m['phase_lag_deg']:12.2f}")
-    for k in ("continuous", "discrete", "discrete_with_delay"):
-        lines.append(f"  analytical {k:<20s}{an[k]['amplitude_ratio']:7.4f}   "
-                     f"{an[k]['phase_lag_deg']:12.2f}")
+             f"{s['base']} base; plant mismatch: "
+             + ", ".join(f"{MISMATCH_WORDS.get(k, (k, ''))[0]} {v:g}"
+                         f"{MISMATCH_WORDS.get(k, ('', ''))[1]}"
+                         for k, v in s["mismatch"].items()),
+             f"  {'':<36s}{'amplitude ratio [-]':>20s}{'phase lag [deg]':>18s}"]
+    rows = [("measured (load cell)", m)] + [
+        (label, an[k]) for k, label in (
+            ("continuous", "closed loop, continuous"),
+            ("discrete", "closed loop at the loop rate"),
+            ("discrete_with_delay", "closed loop with the added delay"))]
+    for label, v in rows:
+        lines.append(f"  {label:<36s}{v['amplitude_ratio']:20.4f}{v['phase_lag_deg']:18.2f}")
     lines.append(f"  residual (extra vibration) of the load cell: {m['residual_rms_n']:.3f} N "
                  f"RMS, dominant {m['residual_dominant_hz']:.2f} Hz")
     lines.append(f"  force on the floor slab: ratio {fl['amplitude_ratio']:.4f}, residual "
