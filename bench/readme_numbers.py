@@ -110,13 +110,20 @@ def loop_table():
     return "\n".join(lines)
 
 
+def _no_local_paths(text: str, chichi) -> str:
+    """``text`` with this machine's path of the record replaced by its file name (a user's
+    clone has the record wherever SSTT_RECORDS points)."""
+    return text if chichi is None else text.replace(str(chichi), chichi.name)
+
+
 def bench_block(chichi):
     out = []
     for script, extra in (("bench_backbone.py", []), ("bench_mujoco.py", ["--no-profile"])):
         cmd = [sys.executable, str(ROOT / "bench" / script), *extra]
         if chichi is not None:
             cmd.append(str(chichi))
-        text = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+        text = _no_local_paths(subprocess.run(cmd, capture_output=True, text=True,
+                                              check=True).stdout, chichi)
         out.append(f"$ python bench/{script} {' '.join(extra)}".rstrip() + "\n" + text.rstrip())
     return "```\n" + "\n\n".join(out) + "\n```"
 
@@ -362,7 +369,8 @@ def speed_block(chichi):
     cmd = [sys.executable, str(ROOT / "bench" / "bench_compiled.py")]
     if chichi is not None:
         cmd.append(str(chichi))
-    text = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+    text = _no_local_paths(subprocess.run(cmd, capture_output=True, text=True,
+                                          check=True).stdout, chichi)
     return "```\n$ python bench/bench_compiled.py\n" + text.rstrip() + "\n```"
 
 
