@@ -29,6 +29,13 @@ def _error(capsys) -> str:
     return err
 
 
+def _read(path) -> str:
+    try:
+        return path.read_text()
+    except OSError:
+        return ""
+
+
 def test_a_killed_run_leaves_an_incomplete_folder_with_its_checkpoint(tmp_path, capsys):
     """SIGKILL once the first checkpoint is there: the folder says it is incomplete and
     how far it got, and histories.npz holds exactly that many steps of the run."""
@@ -38,10 +45,13 @@ def test_a_killed_run_leaves_an_incomplete_folder_with_its_checkpoint(tmp_path, 
     proc = subprocess.Popen(
         [sys.executable, "-m", "sstt_mj.cli", "run", "--config", str(slow), "--out", str(out),
          "--quiet", "--no-recording", "--checkpoint-every", "0.3"],
-        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+        # the Python force loop: the compiled one finishes this run before a kill can land
+        env={**os.environ, "SSTT_PYTHON_LOOP": "1"})
     try:
         deadline = time.monotonic() + 120.0
-        while not (out / files.HISTORIES).exists():
+        # a checkpoint is whole once INCOMPLETE names it (histories.npz is written first)
+        while "steps_recorded" not in _read(out / files.INCOMPLETE):
             assert proc.poll() is None, proc.stderr.read().decode()
             assert time.monotonic() < deadline, "no checkpoint within 120 s"
             time.sleep(0.05)
@@ -57,7 +67,10 @@ def test_a_killed_run_leaves_an_incomplete_folder_with_its_checkpoint(tmp_path, 
     steps = int(said.split("steps_recorded = ")[1].split()[0])
     with np.load(out / files.HISTORIES) as h:       # readable: written atomically
         t, u, fast = h["t"], h["u"], h["force_fast"]
-    assert 0 < steps < 30000 and len(t) == steps + 1 and len(fast) == 40 * steps + 1
+    # the kill may land after a newer checkpoint's histories and before its INCOMPLETE
+    # line: histories.npz then holds that newer checkpoint, never less than INCOMPLETE says
+    held = len(t) - 1
+    assert 0 < steps <= held < 30000 and len(fast) == 40 * held + 1
     assert np.all(np.isfinite(u)) and np.max(np.abs(u)) > 0   # the run's response
     # neither replay nor render reads it, and re-running there needs --overwrite
     assert main(["replay", str(out), "--print"]) == 2

@@ -208,8 +208,9 @@ def prepare(folder, overwrite: bool = False, config=None) -> Path:
 def checkpoint(folder, H, steps: int) -> None:
     """Save the histories of the first ``steps`` structural steps (``H`` a
     :class:`~sstt_mj.coupling.loop.Histories`) into ``folder``'s ``histories.npz``,
-    atomically and uncompressed (cheap: tens of milliseconds for a long record), and say
-    in ``INCOMPLETE`` how far the run got."""
+    atomically and uncompressed (cheap: tens of milliseconds for a long record), then say
+    in ``INCOMPLETE`` how far the run got. (A kill between the two leaves histories one
+    checkpoint newer than ``INCOMPLETE`` says: never older.)"""
     folder = Path(folder)
     files.write_histories(folder, H.truncated(steps).as_arrays(), compressed=False)
     _write_incomplete(folder, [
