@@ -100,6 +100,12 @@ def main(argv=None) -> int:
               "integration.max_steps, structure.max_floors, motion.max_samples",
               file=sys.stderr)
         return 2
+    except BrokenPipeError:  # `sstt ... | head`: the reader left; no traceback, quiet exit
+        try:
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - flushed at exit, not ours
+        except OSError:
+            pass
+        return 1
 
 
 if __name__ == "__main__":
