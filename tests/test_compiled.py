@@ -10,6 +10,7 @@ warnings) and the actuator's and the controller's states and counters after the 
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -119,6 +120,82 @@ def test_mujoco_hydraulic_stops_rod_cell(monkeypatch):
     assert lp.rig.report()["end_stop_hits"] >= 1
 
 
+def test_seal_friction_reading_is_the_efc_row(monkeypatch):
+    """The seal friction as the rig reads it (the piston's qfrc_constraint less its end
+    stop's limit row, arrays at fixed addresses) against the friction row's own efc_force
+    (the reading it replaced, from MuJoCo's arena), every sample of a 1 s run whose
+    stroke sits on both stops: exactly equal within the stroke (the row is the only one on
+    the piston's dof: qfrc_constraint[vp] = 1.0 * efc_force); past a stop within the
+    round-off of the addition and the subtraction of the stop's force, 2 eps (|friction| +
+    |stop force|), which the stops here keep below 1e-12 of the friction."""
+    import mujoco
+
+    from sstt_mj.experimental import mujoco_rig
+
+    cfg = _cfg(rig={"kind": "mujoco", "end_stops": True}, cms={"stroke_limit_m": 0.001},
+               actuator={"seal_friction_n": 60.0})
+    rig = build_loop(cfg, building_from(cfg)).rig
+    step2, seen = mujoco.mj_step2, []
+
+    def step2_then_rows(m, d):
+        step2(m, d)
+        kind, ids = d.efc_type[:d.nefc], d.efc_id[:d.nefc]
+        fric = (kind == mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF) & (ids == rig._vp)
+        stop = np.flatnonzero(kind == mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT)
+        side = np.sign(d.efc_J.reshape(d.nefc, m.nv)[stop[0], rig._vp]) if len(stop) else 0
+        seen.append((float(d.efc_force[fric].sum()),
+                     float(d.efc_force[stop].sum()) if len(stop) else 0.0, side))
+    monkeypatch.setattr(mujoco_rig.mujoco, "mj_step2", step2_then_rows)
+    rig.reset(0.0)
+    eps = np.finfo(float).eps
+    worst = 0.0
+    sides = set()
+    for k in range(4000):
+        rig.step(20.0 * np.sin(2 * np.pi * 3 * k / 4000), 0.0)   # 290 N: 18 hits
+        row, stop, side = seen[-1]
+        assert abs(row) <= 60.0
+        if stop == 0.0:
+            assert rig._seal == row
+        else:
+            sides.add(side)
+            assert abs(rig._seal - row) <= 2 * eps * (abs(row) + stop)
+            worst = max(worst, abs(rig._seal - row) / 60.0)
+    assert sides == {-1.0, 1.0}   # both stops, so both Jacobian signs, were checked
+    assert max(abs(r) for r, _, _ in seen) == 60.0   # the seals slipped (friction level)
+    assert worst < 1e-12
+
+
+def test_mujoco_transfer_function_seal_friction_stops(monkeypatch):
+    """The piston's seal friction (MuJoCo frictionloss) with the transfer-function
+    actuator and its in-line load cell (the friction in it), noise, the stops hit."""
+    lp, _ = _same(_cfg(rig={"kind": "mujoco", "end_stops": True, "force_noise_rms_n": 5.0},
+                       cms={"stroke_limit_m": 0.001},
+                       actuator={"seal_friction_n": 80.0}), monkeypatch)
+    assert lp.rig.report()["end_stop_hits"] >= 2
+    assert lp.rig._seal != 0.0
+
+
+def test_mujoco_hydraulic_rod_cell_seal_friction(monkeypatch):
+    """MuJoCo's frictionloss on the piston under the hydraulic actuator, whose load cell
+    is in its rod (the configuration gives the hydraulic model its own Coulomb friction
+    instead; here the rig is built with both), the stops hit."""
+    from sstt_mj import assemble
+
+    arguments = assemble.mujoco_rig_arguments
+
+    def with_friction(cfg):
+        out = arguments(cfg)
+        out["options"] = dataclasses.replace(out["options"], piston_friction_n=120.0)
+        return out
+    monkeypatch.setattr(assemble, "mujoco_rig_arguments", with_friction)
+    lp, _ = _same(_cfg(rig={"kind": "mujoco", "end_stops": True},
+                       cms={"stroke_limit_m": 0.002},
+                       actuator={"model": "hydraulic", "seal_friction_n": 50.0}),
+                  monkeypatch)
+    assert lp.rig._friction and lp.rig._rod
+    assert lp.rig.report()["end_stop_hits"] >= 1
+
+
 def test_twin(monkeypatch):
     _same(_cfg(rig={"kind": "twin"}), monkeypatch)
 
@@ -126,9 +203,6 @@ def test_twin(monkeypatch):
 def test_python_path_kept_where_not_covered(monkeypatch):
     monkeypatch.delenv(compiled.ENV_PYTHON_LOOP, raising=False)
     assert compiled.blas_reason() is None   # numpy.dot's own products, checked to the bit
-    cfg = _cfg(rig={"kind": "mujoco"}, actuator={"seal_friction_n": 20.0})
-    loop = build_loop(cfg, building_from(cfg))
-    assert "friction" in compiled.not_compiled_reason(loop.rig, loop.controller)
     loop = build_loop(_cfg(rig={"kind": "mujoco"}), building_from(_cfg()))
     assert compiled.not_compiled_reason(loop.rig, loop.controller) is None
     assert "check" in compiled.not_compiled_reason(loop.rig, loop.controller, check=print)

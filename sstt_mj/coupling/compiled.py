@@ -84,13 +84,13 @@ EVENT_CAPACITY = 64
 
 (X_FORCE, X_LVDT, X_SLAB, X_TIME, X_XG, X_VG, X_AFORCE, X_HP1, X_HP2, X_HX, X_HXD, X_HPF,
  X_HROD, X_HPEAKOUT, X_HPEAKP, X_HLOWP, X_OPEN_T, X_OPEN_SIDE, X_OPEN_V, X_OPEN_PEAK,
- X_STROKE, X_RATE, X_TTABLE, X_TMRA, X_N) = range(25)
+ X_STROKE, X_RATE, X_TTABLE, X_TMRA, X_SEAL, X_N) = range(26)
 
 (I_RIG, I_CTRL, I_HAS_CLIM, I_HAS_FLIM, I_CSAT, I_FSAT, I_CN, I_ACT, I_HAS_CAP, I_AN,
  I_DSAMPLES, I_DK, I_ACLAMPED, I_HSAT, I_HOUT, I_HSUB, I_TABLE, I_NRNZ, I_QP, I_VP, I_VT,
  I_V0, I_NFLOORS, I_UFORCE, I_UTABLE, I_SLOAD, I_STABLE, I_NOISY, I_NSENS, I_CELL, I_VM,
  I_STOPS, I_OPEN, I_EVC, I_SUBSTEPS, I_TNI, I_TNC, I_Q0, I_STACC, I_SPISTON, I_LEFT,
- I_N) = range(42)
+ I_FRICTION, I_SLIMIT, I_N) = range(44)
 
 RIG_MUJOCO, RIG_TWIN = 0, 1
 CTRL_PASS, CTRL_FILTER, CTRL_FLOOR = 0, 1, 2
@@ -472,6 +472,14 @@ def _samples(A, P, X, I, reference, at, substeps):
         if I[I_VM] >= 0:
             X[X_SLAB] = -passive[I[I_VM]]
         _call_md(A[A_STEP2], A[A_M], A[A_D])
+        if I[I_FRICTION]:   # MuJoCoRig._seal_friction: qfrc_constraint less the stop's row
+            seal = constraint[vp]
+            if I[I_STOPS]:
+                if stroke > P[P_STROKE]:
+                    seal = seal + sd[I[I_SLIMIT]]
+                elif stroke < -P[P_STROKE]:
+                    seal = seal - sd[I[I_SLIMIT]]
+            X[X_SEAL] = seal
         _call_md(A[A_STEP1], A[A_M], A[A_D])
         X[X_TIME] += P[P_DT]
         # the sensors (MuJoCoRig._measure)
@@ -487,7 +495,7 @@ def _samples(A, P, X, I, reference, at, substeps):
         elif cell == CELL_ROD:
             F = X[X_HROD] + noise[nf + 1]
         else:
-            F = -sd[I[I_SLOAD]] - 0.0 + noise[nf + 1]
+            F = -sd[I[I_SLOAD]] - X[X_SEAL] + noise[nf + 1]
         X[X_FORCE] = F
         X[X_LVDT] = sd[I[I_STABLE]] + noise[nf + 3]
         # the end stops (MuJoCoRig._track_stop)
@@ -701,8 +709,6 @@ def not_compiled_reason(rig, controller, check=None) -> str | None:
     if type(rig) is MuJoCoRig:
         if rig._stories is not None:
             return "yielding stories (Bouc-Wen forces) on the MuJoCo rig"
-        if rig._friction:
-            return "the piston's seal friction"
     elif type(rig) is not NumericalTwin:
         return f"rig {type(rig).__name__}"
     elif rig.substeps < 1:
@@ -873,6 +879,7 @@ class CompiledSteps:
                      CELL_ROD if rig._rod else CELL_INLINE)
         I[I_VM] = -1 if rig._vm is None else rig._vm
         I[I_STOPS] = rig._stops
+        I[I_FRICTION], I[I_SLIMIT] = rig._friction, rig._s_limit
         P[P_STROKE] = rig._stroke
         P[P_DT] = rig.h
         self.h = rig.h
@@ -949,6 +956,7 @@ class CompiledSteps:
         if self.mujoco:
             rig = self.rig
             X[X_FORCE], X[X_LVDT], X[X_SLAB] = rig._force, rig._table_lvdt, rig._slab
+            X[X_SEAL] = rig._seal
             X[X_TIME] = rig.data.time
             if I[I_TABLE] == TABLE_SERVO:
                 X[X_XG], X[X_VG] = rig.table._xg, rig.table._vg
@@ -985,6 +993,7 @@ class CompiledSteps:
         if self.mujoco:
             rig = self.rig
             rig._force, rig._table_lvdt, rig._slab = X[X_FORCE], X[X_LVDT], X[X_SLAB]
+            rig._seal = X[X_SEAL]
             if I[I_TABLE] == TABLE_SERVO:
                 rig.table._xg, rig.table._vg = X[X_XG], X[X_VG]
             if I[I_EVC]:

@@ -81,6 +81,10 @@ FRICTION_SOLIMP = 0.99
 smallest) and impedance 0.99, so while stuck the piston keeps 1 % of its unconstrained
 acceleration and its velocity is removed within a sample (``assets/mjcf/README.md``,
 "Plant mismatches")."""
+LIMIT_FORCE_SENSOR = "piston_limit_force"
+"""The ``jointlimitfrc`` sensor on ``piston`` (only with seal friction): the force of the
+piston's end-stop limit row, which :meth:`MuJoCoRig._seal_friction` takes out of the
+piston's ``qfrc_constraint``."""
 
 
 def mount_effective_mass(floor_mass: float, cylinder_mass: float = CYLINDER_MASS_KG) -> float:
@@ -173,6 +177,10 @@ def build_spec(building: ShearBuilding, split_floor: int, *, cms_mass: float,
         piston.frictionloss = o.piston_friction_n
         piston.solref_friction = [FRICTION_SOLREF_TIMECONST_STEPS * timestep, 1.0]
         piston.solimp_friction = [FRICTION_SOLIMP, FRICTION_SOLIMP, 0.001, 0.5, 2.0]
+        # the end stop's force on the piston (its limit row's efc_force, >= 0), which
+        # MuJoCoRig takes out of qfrc_constraint to leave the seal friction
+        spec.add_sensor(name=LIMIT_FORCE_SENSOR, type=mujoco.mjtSensor.mjSENS_JOINTLIMITFRC,
+                        objtype=mujoco.mjtObj.mjOBJ_JOINT, objname="piston")
     act = spec.actuator("actuator_force")
     act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
     act.forcerange = [-force_capacity, force_capacity]
@@ -363,6 +371,7 @@ class MuJoCoRig:
         self._s_load = sadr("load_cell")
         self._s_piston = sadr("piston_lvdt")
         self._s_table = sadr("table_lvdt")
+        self._s_limit = sadr(LIMIT_FORCE_SENSOR) if self._friction else -1
 
         # views into MjData (valid for the life of self.data)
         self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
@@ -465,7 +474,8 @@ class MuJoCoRig:
 
     def step(self, command: float, table_accel: float) -> None:
         """One physics sample under valve ``command``; the table driven to ``table_accel``."""
-        f = self.actuator.step(command, self._qpos[self._qp], self._qvel[self._vp])
+        s0 = self._qpos[self._qp]   # the stroke the sample's constraints were made at
+        f = self.actuator.step(command, s0, self._qvel[self._vp])
         if self._stories is not None:   # the hysteretic story forces at t_k, as the springs
             self._applied[self._yield_v] = -self._stories.update(self._qpos[self._yield_q])
         ctrl = self._ctrl
@@ -475,7 +485,7 @@ class MuJoCoRig:
             self._slab = -float(self._passive[self._vm])
         mujoco.mj_step2(self.model, self.data)
         if self._friction:
-            self._seal = self._seal_friction()
+            self._seal = self._seal_friction(s0)
         mujoco.mj_step1(self.model, self.data)
         self._steps += 1
         self._measure()
@@ -560,13 +570,23 @@ class MuJoCoRig:
             self._force = -float(sd[self._s_load]) - self._seal + self._noise[n + 1]
         self._table_lvdt = float(sd[self._s_table]) + self._noise[n + 3]
 
-    def _seal_friction(self) -> float:
-        """The seal friction's force on the mass [N] in the sample just integrated (the
-        piston's dof-friction constraint row; 0 when there is none)."""
-        d = self.data
-        rows = np.flatnonzero((d.efc_type[:d.nefc] == mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF)
-                              & (d.efc_id[:d.nefc] == self._vp))
-        return float(d.efc_force[rows].sum()) if len(rows) else 0.0
+    def _seal_friction(self, s0: float) -> float:
+        """The seal friction's force on the mass [N] in the sample just integrated (after
+        ``mj_step2``), from arrays at fixed addresses (the compiled loop reads the same):
+        the piston's ``qfrc_constraint`` less its end stop's limit row, whose Jacobian on
+        the piston's dof is ``-1`` past ``+stroke`` and ``+1`` past ``-stroke`` at the
+        stroke ``s0`` the sample's constraints were made at (MuJoCo's joint limit: ``dist =
+        side (range - q)``, ``J = -side``); the limit's force is the ``jointlimitfrc``
+        sensor. Within the stroke it is the friction row's ``efc_force`` exactly; past a
+        stop it differs from it by the round-off of one addition (tests/test_compiled.py).
+        """
+        c = float(self._constraint[self._vp])
+        if self._stops:
+            if s0 > self._stroke:
+                return c + float(self._sd[self._s_limit])
+            if s0 < -self._stroke:
+                return c - float(self._sd[self._s_limit])
+        return c
 
     def _track_stop(self, s: float) -> None:
         force = abs(float(self._constraint[self._vp]))
