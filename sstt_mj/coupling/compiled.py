@@ -75,7 +75,8 @@ EVENT_CAPACITY = 64
  A_RNZ_K, A_RNZ_R, A_AG, A_REF, A_CMD, A_FORCE, A_EVENTS, A_ZBUF, A_P, A_X, A_I,
  A_DDOT, A_TA, A_TB, A_TZ, A_TIN, A_CA, A_CB, A_CZ, A_CIN, A_SHEAR_ROW, A_TMP1, A_TMP2,
  A_HU, A_HV, A_HA, A_HTABLE, A_HSEP, A_HCBA, A_HSHEAR, A_HREF, A_HACH, A_HSTROKE, A_HCMD,
- A_SUMB, A_SU, A_SV, A_SA, A_SACC, A_N) = range(62)
+ A_SUMB, A_SU, A_SV, A_SA, A_SACC, A_APPLIED, A_BW, A_BZ, A_BX, A_BE, A_BPEAK, A_BFH,
+ A_BYQ, A_BYV, A_N) = range(71)
 
 (P_CLIM, P_FGAIN, P_FLIM, P_FFRIC, P_CAP, P_RPISTON, P_RTABLE, P_KP, P_KD, P_H, P_STROKE,
  P_HA, P_HL, P_HVD, P_HBETA, P_HHS, P_F11, P_F12, P_F21, P_F22, P_G1, P_G2, P_HLIM, P_HD,
@@ -90,7 +91,12 @@ EVENT_CAPACITY = 64
  I_DSAMPLES, I_DK, I_ACLAMPED, I_HSAT, I_HOUT, I_HSUB, I_TABLE, I_NRNZ, I_QP, I_VP, I_VT,
  I_V0, I_NFLOORS, I_UFORCE, I_UTABLE, I_SLOAD, I_STABLE, I_NOISY, I_NSENS, I_CELL, I_VM,
  I_STOPS, I_OPEN, I_EVC, I_SUBSTEPS, I_TNI, I_TNC, I_Q0, I_STACC, I_SPISTON, I_LEFT,
- I_FRICTION, I_SLIMIT, I_N) = range(44)
+ I_FRICTION, I_SLIMIT, I_NSTORIES, I_APPLIED, I_N) = range(46)
+
+(BW_XY, BW_N, BW_BETA, BW_GAMMA, BW_DNU, BW_DETA, BW_ALPHA, BW_DEGRADING, BW_TRAP,
+ BW_LEN) = range(10)
+"""A Bouc-Wen story's row of parameters (``x_y, n, beta, gamma, delta_nu, delta_eta,
+alpha``, degrading and trapezoidal as 0/1)."""
 
 RIG_MUJOCO, RIG_TWIN = 0, 1
 CTRL_PASS, CTRL_FILTER, CTRL_FLOOR = 0, 1, 2
@@ -343,6 +349,166 @@ def _hydraulic_step(P, X, I, dbuf, command, stroke, stroke_rate):
     return force
 
 
+# ---- Bouc-Wen stories (sstt_mj.structure.bouc_wen, the same operations in the same order) -----
+@numba.njit(cache=True)
+def _pymin(a, b):
+    """Python's ``min(a, b)`` (the first unless the second is smaller)."""
+    return b if b < a else a
+
+
+@numba.njit(cache=True)
+def _pymax(a, b):
+    """Python's ``max(a, b)`` (the first unless the second is larger)."""
+    return b if b > a else a
+
+
+@numba.njit(cache=True)
+def bw_update_z(z0, dx, x_y, n, beta, gamma, nu, eta):
+    """:func:`sstt_mj.structure.bouc_wen.update_z` (backward Euler): ``(z1, dz1/dx1)``."""
+    h = dx / x_y / eta
+    z_env = nu ** (-1.0 / n)
+    if h > 0:
+        lo, hi = _pymin(z0, z_env), _pymax(z0, z_env)
+    elif h < 0:
+        lo, hi = _pymin(z0, -z_env), _pymax(z0, -z_env)
+    else:
+        return z0, (1.0 - abs(z0) ** n * (gamma + beta) * nu) / (x_y * eta)
+    z, tol = z0, 1e-15 * (abs(z0) + abs(h))
+    for _ in range(100):
+        az = abs(z)
+        psi = (gamma + beta if h * z >= 0 else gamma - beta) * nu
+        azn = az ** n
+        g = z - z0 - h * (1.0 - azn * psi)
+        dg = 1.0 + h * n * az ** (n - 1) * math.copysign(psi, z)
+        if g > 0:
+            hi = z
+        else:
+            lo = z
+        if abs(g) <= tol or hi - lo <= tol:
+            break
+        zn = z - g / dg if dg > 0 else 0.5 * (lo + hi)
+        z = zn if lo < zn and zn < hi else 0.5 * (lo + hi)
+    az = abs(z)
+    psi = (gamma + beta if h * z >= 0 else gamma - beta) * nu
+    dg = 1.0 + h * n * az ** (n - 1) * math.copysign(psi, z)
+    return z, (1.0 - az ** n * psi) / (x_y * eta * dg)
+
+
+@numba.njit(cache=True)
+def _bw_f(z, h, n, beta, gamma, nu):
+    """The law's ``f(z)`` of ``_trapezoid_z``."""
+    return 1.0 - abs(z) ** n * (gamma + beta if h * z >= 0 else gamma - beta) * nu
+
+
+@numba.njit(cache=True)
+def _bw_trapezoid(z0, h, n, beta, gamma, nu, z_env):
+    """``bouc_wen._trapezoid_z``: ``(in bracket, z1, dz1/dz0, dz1/dh)``."""
+    half, f0 = 0.5 * h, _bw_f(z0, h, n, beta, gamma, nu)
+    target = z_env if h > 0 else -z_env
+    lo, hi = _pymin(z0, target), _pymax(z0, target)
+    if not (lo - z0 - half * (f0 + _bw_f(lo, h, n, beta, gamma, nu)) <= 0
+            and 0 <= hi - z0 - half * (f0 + _bw_f(hi, h, n, beta, gamma, nu))):
+        return False, 0.0, 0.0, 0.0
+    z, tol = z0, 1e-15 * (abs(z0) + abs(h))
+    for _ in range(100):
+        az = abs(z)
+        psi = (gamma + beta if h * z >= 0 else gamma - beta) * nu
+        g = z - z0 - half * (f0 + 1.0 - az ** n * psi)
+        dg = 1.0 + half * n * az ** (n - 1) * math.copysign(psi, z)
+        if g > 0:
+            hi = z
+        else:
+            lo = z
+        if abs(g) <= tol or hi - lo <= tol:
+            break
+        zn = z - g / dg if dg > 0 else 0.5 * (lo + hi)
+        z = zn if lo < zn and zn < hi else 0.5 * (lo + hi)
+    psi = (gamma + beta if h * z >= 0 else gamma - beta) * nu
+    dg = 1.0 + half * n * abs(z) ** (n - 1) * math.copysign(psi, z)
+    psi0 = (gamma + beta if h * z0 >= 0 else gamma - beta) * nu
+    d0 = 1.0 - half * n * abs(z0) ** (n - 1) * math.copysign(psi0, z0)
+    return True, z, d0 / dg, 0.5 * (f0 + _bw_f(z, h, n, beta, gamma, nu)) / dg
+
+
+@numba.njit(cache=True)
+def bw_update_z_trapezoidal(z0, dx, x_y, n, beta, gamma, nu, eta):
+    """:func:`sstt_mj.structure.bouc_wen.update_z_trapezoidal`: ``(z1, dz1/dx1)``."""
+    h = dx / x_y / eta
+    z_env = nu ** (-1.0 / n)
+    if h == 0:
+        return z0, (1.0 - abs(z0) ** n * (gamma + beta) * nu) / (x_y * eta)
+    m = max(1, math.ceil(abs(h) * n * nu / z_env))
+    hs, z, dz_dx = h / m, z0, 0.0
+    for _ in range(m):
+        ok, z1, dz0, dz_dh = _bw_trapezoid(z, hs, n, beta, gamma, nu, z_env)
+        if not ok:   # backward Euler
+            z1, t = bw_update_z(z, hs * x_y * eta, x_y, n, beta, gamma, nu, eta)
+            psi = (gamma + beta if hs * z1 >= 0 else gamma - beta) * nu
+            dz0 = 1.0 / (1.0 + hs * n * abs(z1) ** (n - 1) * math.copysign(psi, z1))
+            dz_dh = t * x_y * eta
+        z = z1
+        dz_dx = dz_dx * dz0 + dz_dh / (m * x_y * eta)
+    return z, dz_dx
+
+
+@numba.njit(cache=True)
+def bw_energy_increment(b, z0, z1, dx):
+    """``BoucWen.energy_increment`` of the story row ``b``."""
+    return (1 - b[BW_ALPHA]) * 0.5 * (z0 + z1) * dx / b[BW_XY]
+
+
+@numba.njit(cache=True)
+def bw_update(b, z0, dx, energy):
+    """One story's update of ``z`` over ``dx`` from ``(z0, energy)``: ``BoucWen.nu_eta_over``
+    then its ``update`` (``b``: the story's row, :data:`BW_LEN`); ``(z1, dz1/dx1)``."""
+    nu, eta = 1.0, 1.0
+    if b[BW_DEGRADING]:
+        if b[BW_TRAP]:
+            energy = energy + 0.5 * bw_energy_increment(b, z0, z0, dx)
+        nu, eta = 1.0 + b[BW_DNU] * energy, 1.0 + b[BW_DETA] * energy
+    if b[BW_TRAP]:
+        return bw_update_z_trapezoidal(z0, dx, b[BW_XY], b[BW_N], b[BW_BETA], b[BW_GAMMA],
+                                       nu, eta)
+    return bw_update_z(z0, dx, b[BW_XY], b[BW_N], b[BW_BETA], b[BW_GAMMA], nu, eta)
+
+
+@numba.njit(cache=True)
+def _stories_step(A, ns, qpos, applied):
+    """``SampledStories.update`` on the stories' drifts in ``qpos``, the hysteretic forces
+    into ``qfrc_applied`` as ``MuJoCoRig.step`` puts them (``-forces``)."""
+    bw = numba.carray(_f64(A[A_BW]), (ns, BW_LEN))
+    z = numba.carray(_f64(A[A_BZ]), ns)
+    x = numba.carray(_f64(A[A_BX]), ns)
+    e = numba.carray(_f64(A[A_BE]), ns)
+    peak = numba.carray(_f64(A[A_BPEAK]), ns)
+    fh = numba.carray(_f64(A[A_BFH]), ns)
+    yq = numba.carray(_i64(A[A_BYQ]), ns)
+    yv = numba.carray(_i64(A[A_BYV]), ns)
+    for m in range(ns):
+        x1 = qpos[yq[m]]
+        dx = x1 - x[m]
+        if dx == 0.0:
+            continue
+        z0 = z[m]
+        b = bw[m]
+        z[m] = bw_update(b, z0, dx, e[m])[0]
+        e[m] += bw_energy_increment(b, z0, z[m], dx)
+        x[m] = x1
+        if abs(x1) > peak[m]:
+            peak[m] = abs(x1)
+    for m in range(ns):
+        applied[yv[m]] = -(fh[m] * z[m])
+
+
+def story_rows(params) -> np.ndarray:
+    """The :data:`BW_LEN` parameters of each ``BoucWen`` of ``params``, one row each."""
+    rows = np.zeros((len(params), BW_LEN))
+    for row, p in zip(rows, params):
+        row[:] = (p.yield_drift, p.n, p.beta, p.gamma, p.delta_nu, p.delta_eta,
+                  p.post_yield_ratio, p.degrading, p.integration == "trapezoidal")
+    return rows
+
+
 @numba.njit(cache=True)
 def structural_step(A, reference, at, substeps):
     """The ``substeps`` physics samples ``at -> at + substeps`` of the force loop (module
@@ -377,6 +543,7 @@ def _samples(A, P, X, I, reference, at, substeps):
     passive = numba.carray(_f64(A[A_PASSIVE]), _BIG)
     bias = numba.carray(_f64(A[A_BIAS]), _BIG)
     constraint = numba.carray(_f64(A[A_CONSTRAINT]), _BIG)
+    applied = numba.carray(_f64(A[A_APPLIED]), _BIG)
     noise = numba.carray(_f64(A[A_NOISE]), _BIG)
     z = numba.carray(_f64(A[A_Z]), _BIG)
     sigma = numba.carray(_f64(A[A_SIGMA]), _BIG)
@@ -455,13 +622,18 @@ def _samples(A, P, X, I, reference, at, substeps):
             cmd_rec[k] = u
             force_rec[k] = f
             continue
-        # MuJoCoRig.step: the motor, the table drive, MuJoCo's sample
+        # MuJoCoRig.step: the yielding stories, the motor, the table drive, MuJoCo's sample
+        if I[I_NSTORIES]:
+            _stories_step(A, I[I_NSTORIES], qpos, applied)
         ctrl[I[I_UFORCE]] = -f
         if I[I_TABLE] == TABLE_IDEAL:
             free = -P[P_RPISTON] * f
             for i in range(I[I_NRNZ]):
                 kk = rnz_k[i]
                 free += rnz_r[i] * (passive[kk] - bias[kk])
+            if I[I_APPLIED]:
+                for i in range(I[I_NRNZ]):
+                    free += rnz_r[i] * applied[rnz_k[i]]
             ft = (a_next - free) / P[P_RTABLE]
         else:
             h = P[P_H]
@@ -706,13 +878,11 @@ def not_compiled_reason(rig, controller, check=None) -> str | None:
     why = blas_reason()
     if why:
         return why
-    if type(rig) is MuJoCoRig:
-        if rig._stories is not None:
-            return "yielding stories (Bouc-Wen forces) on the MuJoCo rig"
-    elif type(rig) is not NumericalTwin:
-        return f"rig {type(rig).__name__}"
-    elif rig.substeps < 1:
-        return "no substeps"
+    if type(rig) is not MuJoCoRig:
+        if type(rig) is not NumericalTwin:
+            return f"rig {type(rig).__name__}"
+        if rig.substeps < 1:
+            return "no substeps"
     act = rig.actuator
     if type(act) not in (IdentifiedActuator, IdealActuator, HydraulicActuator):
         return f"actuator {type(act).__name__}"
@@ -880,6 +1050,20 @@ class CompiledSteps:
         I[I_VM] = -1 if rig._vm is None else rig._vm
         I[I_STOPS] = rig._stops
         I[I_FRICTION], I[I_SLIMIT] = rig._friction, rig._s_limit
+        A[A_APPLIED] = _addr(d.qfrc_applied)
+        st = rig._stories
+        if st is not None:   # SampledStories: its arrays shared (reset zeroes them in place)
+            I[I_NSTORIES] = len(st.params)
+            self._story_rows = story_rows(st.params)
+            self._story_fh = np.ascontiguousarray(st.fh, dtype=np.float64)
+            self._story_q = np.ascontiguousarray(rig._yield_q, dtype=np.int64)
+            self._story_v = np.ascontiguousarray(rig._yield_v, dtype=np.int64)
+            for slot, arr in ((A_BW, self._story_rows), (A_BZ, st.z), (A_BX, st.x),
+                              (A_BE, st.energy), (A_BPEAK, st.peak_drift),
+                              (A_BFH, self._story_fh), (A_BYQ, self._story_q),
+                              (A_BYV, self._story_v)):
+                A[slot] = _addr(arr)
+        I[I_APPLIED] = type(t) is IdealTable and t._applied is not None
         P[P_STROKE] = rig._stroke
         P[P_DT] = rig.h
         self.h = rig.h

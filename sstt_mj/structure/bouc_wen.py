@@ -383,15 +383,16 @@ class SampledStories:
                             for k, p in zip(self.k0, self.params)])
         self._args = [(p.yield_drift, p.n, p.beta, p.gamma) for p in self.params]
         self._updates = [p.update for p in self.params]
-        self.forces = np.zeros(len(self.params))
-        self.reset()
-
-    def reset(self) -> None:
-        """A virgin story at zero drift."""
         m = len(self.params)
+        self.forces = np.zeros(m)
         self.z, self.energy = np.zeros(m), np.zeros(m)
         self.x, self.peak_drift = np.zeros(m), np.zeros(m)
-        self.forces[:] = 0.0
+
+    def reset(self) -> None:
+        """A virgin story at zero drift (the arrays zeroed in place: the compiled force
+        loop, :mod:`sstt_mj.coupling.compiled`, holds their addresses)."""
+        for a in (self.z, self.energy, self.x, self.peak_drift, self.forces):
+            a[:] = 0.0
 
     def update(self, drifts) -> np.ndarray:
         """Move every story to its drift ``drifts[m]`` [m] (its own update of ``z``,
