@@ -46,8 +46,6 @@ from pathlib import Path
 
 import numpy as np
 
-from sstt_mj.config import RunConfig
-from sstt_mj.motion.records import integrate_from_rest
 from sstt_mj.outputs import files
 
 SCENE_RATE_HZ = 50.0
@@ -83,28 +81,27 @@ def _geometry(model):
     return out
 
 
-def _primitive(rr, gtype: int, size, rgba):
-    import mujoco
+_KINDS = {6: "box", 3: "capsule", 5: "cylinder", 2: "sphere", 4: "ellipsoid"}
+"""MuJoCo's geom types (``mujoco.mjtGeom``: mjGEOM_BOX = 6, ...) the scene draws."""
 
-    color = [(np.asarray(rgba) * 255).astype(np.uint8)]
-    T = mujoco.mjtGeom
-    if gtype == T.mjGEOM_BOX:
+
+def _primitive(rr, kind: str, size, color):
+    """The rerun archetype of a geom (``kind`` from :data:`_KINDS`)."""
+    if kind == "box":
         return rr.Boxes3D(half_sizes=[size[:3]], colors=color, fill_mode="solid")
-    if gtype == T.mjGEOM_CAPSULE:
+    if kind == "capsule":
         return rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]],
                              translations=[[0, 0, -size[1]]], colors=color)
-    if gtype == T.mjGEOM_CYLINDER:
+    if kind == "cylinder":
         return rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]], colors=color,
                               fill_mode="solid")
-    if gtype in (T.mjGEOM_SPHERE, T.mjGEOM_ELLIPSOID):
-        r = size[:3] if gtype == T.mjGEOM_ELLIPSOID else [size[0]] * 3
-        return rr.Ellipsoids3D(half_sizes=[r], colors=color, fill_mode="solid")
-    return None
+    r = size[:3] if kind == "ellipsoid" else [size[0]] * 3
+    return rr.Ellipsoids3D(half_sizes=[r], colors=color, fill_mode="solid")
 
 
 def write_recording(cfg, h: dict, summary: dict, path, magnification: float =
                     DEFAULT_MAGNIFICATION, scene_rate_hz: float = SCENE_RATE_HZ) -> Path:
-    """Write ``path`` (an .rrd) for a run.
+    """Write ``path`` (an .rrd) for a run, atomically, in this process.
 
     Parameters
     ----------
@@ -114,44 +111,42 @@ def write_recording(cfg, h: dict, summary: dict, path, magnification: float =
         ``histories.npz``).
     summary : dict
         The run's summary (shown in ``/info``).
+
+    The same as :func:`write_payload` of :func:`recording_payload` (what
+    :mod:`sstt_mj.outputs.recording_process` does in a separate process).
     """
-    import rerun as rr
-    import rerun.blueprint as rrb
-
-    from sstt_mj.experimental.mujoco_rig import build_model
-    from sstt_mj.assemble import building_from, mujoco_rig_arguments
-
     path = Path(path)
-    building = building_from(cfg)
-    geo = _geometry(build_model(building, **mujoco_rig_arguments(cfg)))
-    t = h["t"]
-    every = max(1, int(round(1.0 / (scene_rate_hz * float(t[1] - t[0])))))
-
+    payload = recording_payload(cfg, h, summary, magnification, scene_rate_hz)
     with files.atomic_path(path) as tmp:
-        _log(rr, rrb, tmp, cfg, h, summary, geo, magnification, every)
+        write_payload(payload, tmp)
     return path
 
 
-def _log(rr, rrb, path: Path, cfg, h: dict, summary: dict, geo: dict, magnification: float,
-         every: int) -> None:
-    """Log the whole run into a new recording saved at ``path``."""
+def recording_payload(cfg, h: dict, summary: dict, magnification: float =
+                      DEFAULT_MAGNIFICATION, scene_rate_hz: float = SCENE_RATE_HZ) -> dict:
+    """Everything the recording of a run holds, as plain data (NumPy arrays, numbers,
+    strings and lists of them): the rig's geometry from its MuJoCo model, the bodies' poses
+    at the scene rate, every series at the structural rate, the hysteresis loops, the
+    ``/info`` text. Built with the run's modules (MuJoCo, the building); writing it
+    (:func:`write_payload`) needs only NumPy and rerun. Parameters as
+    :func:`write_recording`."""
+    from sstt_mj.assemble import building_from, mujoco_rig_arguments
+    from sstt_mj.experimental.mujoco_rig import build_model
+    from sstt_mj.motion.records import integrate_from_rest
+    from sstt_mj.outputs.hysteresis import story_loops
+
+    geo = _geometry(build_model(building_from(cfg), **mujoco_rig_arguments(cfg)))
     t = h["t"]
     dt = float(t[1] - t[0])
-    ts = t[::every]
+    every = max(1, int(round(1.0 / (scene_rate_hz * dt))))
     i = cfg.structure.split_floor
     table_x = integrate_from_rest(h["table_accel"], cfg.integration.dt_s)[1]
     u = h["u"]
-    from sstt_mj.outputs.hysteresis import story_loops
-
     loops = story_loops(cfg, u, h["entire_u"])
-    rec = rr.RecordingStream("sstt_mj")
-    blueprint = _blueprint(rrb, magnification, float(t[-1]),
-                           [loop["story"] for loop in loops])
-    rec.save(str(path), default_blueprint=blueprint)
-    idx = [rr.TimeColumn(TIMELINE, duration=ts)]
-
-    rec.log("/info", rr.TextDocument(_info(cfg, summary, magnification, every * dt),
-                                     media_type="text/markdown"), static=True)
+    out = {"magnification": magnification, "duration_s": float(t[-1]), "t": t,
+           "scene_t": t[::every], "yielding_stories": [loop["story"] for loop in loops],
+           "info": _info(cfg, summary, magnification, every * dt),
+           "bodies": [], "computational": [], "loops": [], "series": []}
     # ---- the rig's bodies (MuJoCo geometry) ----------------------------------------
     body_x = {"table": table_x, "cylinder": table_x + magnification * u[:, i - 1],
               "cms_mass": table_x + magnification * u[:, i - 1] + h["stroke"]}
@@ -161,19 +156,13 @@ def _log(rr, rrb, path: Path, cfg, h: dict, summary: dict, geo: dict, magnificat
         if body not in geo:
             continue
         rest, geoms = geo[body]
-        ent = f"/scene/{body}"
-        for gname, gtype, size, pos, quat, rgba in geoms:
-            prim = _primitive(rr, gtype, size, rgba)
-            if prim is None:
-                continue
-            rec.log(f"{ent}/{gname}", rr.Transform3D(
-                translation=pos, quaternion=rr.Quaternion(xyzw=[*quat[1:], quat[0]])),
-                static=True)
-            rec.log(f"{ent}/{gname}", prim, static=True)
+        shapes = [(gname, _KINDS[gtype], size, pos, [*quat[1:], quat[0]],
+                   [(np.asarray(rgba) * 255).astype(np.uint8)])
+                  for gname, gtype, size, pos, quat, rgba in geoms if gtype in _KINDS]
         xs = x[::every]
         trans = np.column_stack([rest[0] + xs, np.full_like(xs, rest[1]),
                                  np.full_like(xs, rest[2])])
-        rec.send_columns(ent, indexes=idx, columns=rr.Transform3D.columns(translation=trans))
+        out["bodies"].append((f"/scene/{body}", shapes, trans))
     # ---- computational floors (Newmark), stacked above floor i ---------------------------
     top = geo.get(f"floor{i}")
     if top is not None:
@@ -182,18 +171,13 @@ def _log(rr, rrb, path: Path, cfg, h: dict, summary: dict, geo: dict, magnificat
         slab = next((g for g in top[1] if g[1] == 6), None)  # mjGEOM_BOX
         half = slab[2][:3] if slab is not None else np.array([0.3, 0.2, 0.02])
         for j in range(i + 1, cfg.structure.floors + 1):
-            ent = f"/scene/computational/floor{j}"
-            rec.log(ent, rr.Boxes3D(half_sizes=[half], colors=[[90, 160, 230, 200]],
-                                    fill_mode="solid", labels=[f"floor {j} (computed)"]),
-                    static=True)
             xs = (table_x + magnification * u[:, j - 1])[::every]
             z = top[0][2] + (j - i) * height
             trans = np.column_stack([top[0][0] + xs, np.full_like(xs, top[0][1]),
                                      np.full_like(xs, z)])
-            rec.send_columns(ent, indexes=idx,
-                             columns=rr.Transform3D.columns(translation=trans))
+            out["computational"].append((f"/scene/computational/floor{j}", half,
+                                         f"floor {j} (computed)", trans))
     # ---- time series ------------------------------------------------------------------
-    full = [rr.TimeColumn(TIMELINE, duration=t)]
     lim = cfg.cms.stroke_limit_m * 1e3
     series = {
         "/force/desired_base_shear": h["base_shear"],
@@ -223,16 +207,46 @@ def _log(rr, rrb, path: Path, cfg, h: dict, summary: dict, geo: dict, magnificat
             strip = np.column_stack([loop[key]["drift"] / loop["yield_drift_m"],
                                      -loop[key]["force"] / loop["yield_force_n"]])
             color, width = _STYLE[name]
-            rec.log(f"/hysteresis_loop/story{j}/{name}",
-                    rr.LineStrips2D([strip], colors=[color], radii=[-width],
-                                    labels=[f"story {j} {name}"]), static=True)
+            out["loops"].append((f"/hysteresis_loop/story{j}/{name}", strip, color, width,
+                                 f"story {j} {name}"))
     for ent, values in series.items():
-        style = _STYLE.get(ent.rsplit("/", 1)[-1])
+        out["series"].append((ent, np.asarray(values, float),
+                              _STYLE.get(ent.rsplit("/", 1)[-1])))
+    return out
+
+
+def write_payload(payload: dict, path) -> None:
+    """Log a :func:`recording_payload` into a new recording saved at ``path`` (written in
+    place: :func:`write_recording` gives it a temporary name)."""
+    import rerun as rr
+    import rerun.blueprint as rrb
+
+    rec = rr.RecordingStream("sstt_mj")
+    blueprint = _blueprint(rrb, payload["magnification"], payload["duration_s"],
+                           payload["yielding_stories"])
+    rec.save(str(path), default_blueprint=blueprint)
+    idx = [rr.TimeColumn(TIMELINE, duration=payload["scene_t"])]
+    rec.log("/info", rr.TextDocument(payload["info"], media_type="text/markdown"),
+            static=True)
+    for ent, shapes, trans in payload["bodies"]:
+        for gname, kind, size, pos, xyzw, color in shapes:
+            rec.log(f"{ent}/{gname}", rr.Transform3D(
+                translation=pos, quaternion=rr.Quaternion(xyzw=xyzw)), static=True)
+            rec.log(f"{ent}/{gname}", _primitive(rr, kind, size, color), static=True)
+        rec.send_columns(ent, indexes=idx, columns=rr.Transform3D.columns(translation=trans))
+    for ent, half, label, trans in payload["computational"]:
+        rec.log(ent, rr.Boxes3D(half_sizes=[half], colors=[[90, 160, 230, 200]],
+                                fill_mode="solid", labels=[label]), static=True)
+        rec.send_columns(ent, indexes=idx, columns=rr.Transform3D.columns(translation=trans))
+    for ent, strip, color, width, label in payload["loops"]:
+        rec.log(ent, rr.LineStrips2D([strip], colors=[color], radii=[-width],
+                                     labels=[label]), static=True)
+    full = [rr.TimeColumn(TIMELINE, duration=payload["t"])]
+    for ent, values, style in payload["series"]:
         if style is not None:
             rec.log(ent, rr.SeriesLines(colors=[style[0]], widths=[style[1]],
                                         names=[ent.rsplit("/", 1)[-1]]), static=True)
-        rec.send_columns(ent, indexes=full,
-                         columns=rr.Scalars.columns(scalars=np.asarray(values, float)))
+        rec.send_columns(ent, indexes=full, columns=rr.Scalars.columns(scalars=values))
     rec.flush()
     rec.disconnect()
 
@@ -308,6 +322,8 @@ def _info(cfg, summary, magnification, scene_dt):
 
 def write_run_recording(folder, magnification: float = DEFAULT_MAGNIFICATION) -> Path:
     """(Re)write ``recording.rrd`` of an existing run folder from its saved files."""
+    from sstt_mj.config import RunConfig
+
     folder = Path(folder)
     cfg = RunConfig.load(folder / files.CONFIG)
     return write_recording(cfg, files.load_histories(folder), files.load_summary(folder),

@@ -239,10 +239,17 @@ def mark_failed(folder, error: BaseException) -> None:
 
 
 def write_run(result, folder, recording: bool = True,
-              drive_rate_hz: float = table_drive.DEFAULT_RATE_HZ) -> Path:
+              drive_rate_hz: float = table_drive.DEFAULT_RATE_HZ,
+              recording_process: bool | None = None) -> Path:
     """Write everything of a run (a :class:`sstt_mj.assemble.RunResult`) into ``folder``.
 
-    ``recording=False`` skips ``recording.rrd``; ``drive_rate_hz`` is the rate of
+    ``recording=False`` skips ``recording.rrd``. The recording is written by a separate
+    process (:mod:`sstt_mj.outputs.recording_process`) while this one writes the histories
+    and draws the figures, and waited for before the report; ``recording_process=False``
+    writes it in this process, as does the default (None) in a daemonic worker or where no
+    process can be started. A recording that could not be written is a
+    :class:`RunFolderError` naming it, and the folder stays ``INCOMPLETE`` saying why.
+    ``drive_rate_hz`` is the rate of
     ``table_drive.csv`` (ConfigError when it is not in (0, physics rate]). A folder :func:`prepare` did not make
     gets ``INCOMPLETE`` here, and the run-folder marker when it was empty (files of an
     earlier run under the same names are replaced or removed). ``summary.json`` is the last file written and ``INCOMPLETE`` is removed
@@ -259,11 +266,44 @@ def write_run(result, folder, recording: bool = True,
                                    "written (or the writing was killed)."])
     for name in (files.SUMMARY, files.RECORDING, files.REPORT, table_drive.FILE) + FIGURE_FILES:
         (folder / name).unlink(missing_ok=True)
-    from sstt_mj.outputs import plots
-    from sstt_mj.outputs.replay import write_recording
+    from sstt_mj.outputs import recording_process as rp
     from sstt_mj.outputs.report import write_report
 
+    child = None
+    if recording and (rp.can_start() if recording_process is None else recording_process):
+        try:   # first, so that its interpreter starts while this one works
+            child = rp.start(folder / files.RECORDING)
+        except OSError:
+            child = None   # no process can be started here: written in this one below
+    try:
+        _write_files(result, folder, drive_rate_hz, recording, child)
+        if child is not None:
+            try:
+                child.wait()
+            except rp.RecordingFailed as exc:
+                error = RunFolderError(
+                    f"{folder / files.RECORDING}: the recording could not be written "
+                    f"({exc}); run again, or without it (sstt run --no-recording)")
+                mark_failed(folder, error)
+                raise error from None
+            finally:
+                child = None
+    finally:
+        if child is not None:   # this process failed first: stop the child
+            child.cancel()
+    write_report(result.config, result.summary, folder)
+    files.write_summary(folder, result.summary)
+    (folder / files.INCOMPLETE).unlink()
+    return folder
+
+
+def _write_files(result, folder: Path, drive_rate_hz: float, recording: bool,
+                 child) -> None:
+    """:func:`write_run`'s files before the report: configuration, histories, table drive,
+    figures, and the recording (its payload handed to ``child``, else written here)."""
     from sstt_mj.assemble import physics_samples
+    from sstt_mj.outputs import plots
+    from sstt_mj.outputs.replay import recording_payload, write_recording
 
     cfg = result.config
     it = cfg.integration
@@ -279,15 +319,13 @@ def write_run(result, folder, recording: bool = True,
                   table_velocity=drive[1][::it.substeps][:n],
                   entire_u=E.u, entire_v=E.v, entire_a_abs=E.a_abs,
                   entire_story_shear=E.story_shear)
+    if child is not None:
+        child.send(recording_payload(cfg, arrays, result.summary))
     files.write_histories(folder, arrays, split_floor=cfg.structure.split_floor)
     table_drive.write_csv(folder / table_drive.FILE, rows)
     plots.all_figures(result, folder)
-    if recording:
-        write_recording(result.config, arrays, result.summary, folder / files.RECORDING)
-    write_report(result.config, result.summary, folder)
-    files.write_summary(folder, result.summary)
-    (folder / files.INCOMPLETE).unlink()
-    return folder
+    if recording and child is None:
+        write_recording(cfg, arrays, result.summary, folder / files.RECORDING)
 
 
 def check_complete(folder, need: tuple[str, ...] = ()) -> Path:
