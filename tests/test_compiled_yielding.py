@@ -74,3 +74,74 @@ def test_mujoco_yielding_degrading_servo_noise(monkeypatch):
                            "force_noise_rms_n": 5.0})
     lp, _ = _same(cfg, monkeypatch)
     assert lp.rig._stories.energy[0] > 0.0
+
+
+def _newmark(monkeypatch, python: bool, yielding, dt=0.001):
+    """A 4-floor chain with the given yielding stories (story 0 at the base among them)
+    and two inputs (the ground acceleration and a force on the top floor)."""
+    from sstt_mj.structure.bouc_wen import HystereticNewmark
+
+    if python:
+        monkeypatch.setenv(compiled.ENV_PYTHON_LOOP, "1")
+    else:
+        monkeypatch.delenv(compiled.ENV_PYTHON_LOOP, raising=False)
+    m = np.array([35.0, 35.0, 30.0, 25.0])
+    k0 = np.array([4.0e5, 3.5e5, 3.0e5, 2.0e5])
+    K = np.diag(k0 + np.append(k0[1:], 0.0)) - np.diag(k0[1:], 1) - np.diag(k0[1:], -1)
+    M = np.diag(m)
+    C = 0.3 * M + 2e-4 * K
+    loads = np.column_stack([-m, [0.0, 0.0, 0.0, 1.0]])
+    nm = HystereticNewmark(M, C, k0, yielding, loads, dt)
+    assert (nm._compiled is None) == python
+    return nm
+
+
+@pytest.mark.parametrize("integration", ["backward_euler", "trapezoidal"])
+def test_hysteretic_newmark_compiled_is_pythons(monkeypatch, integration):
+    """HystereticNewmark's Newton step compiled against its Python step: 1500 steps of a
+    strong random ground motion and top force (every story yields), every state, z,
+    energy and iteration count equal to the bit, a trial step (commit=False) too; stories
+    0, 1 and 3 yield (the base story's drift is u_0 itself), one with a sharp knee and
+    degradation."""
+    from sstt_mj.structure.bouc_wen import BoucWen
+
+    yielding = [BoucWen(0.002, n=1.0, integration=integration), BoucWen(0.003, n=6.0,
+                delta_nu=0.2, delta_eta=0.1, integration=integration), None,
+                BoucWen(0.002, beta=0.9, integration=integration)]
+    rng = np.random.default_rng(5)
+    inputs = np.column_stack([np.cumsum(rng.standard_normal(1500)) * 1.5,
+                              rng.standard_normal(1500) * 300.0])
+    runs = []
+    for python in (True, False):
+        nm = _newmark(monkeypatch, python, yielding)
+        nm.reset()
+        rows = []
+        for k, inp in enumerate(inputs):
+            if k % 100 == 50:
+                trial = nm.step(inp, commit=False)
+                rows.append((trial.copy(), nm.trial_z.copy()))
+            nm.step(inp)
+            rows.append((nm.state.copy(), nm.z.copy(), nm.energy.copy(), nm.x.copy(),
+                         nm.last_iterations))
+        runs.append(rows)
+        assert max(abs(nm.x) / 0.003) > 2.0   # well into yielding
+    for want, got in zip(*runs):
+        for a, b in zip(want, got):
+            assert np.array_equal(a, b)
+
+
+def test_hysteretic_newmark_compiled_fails_as_python(monkeypatch):
+    """Iterations that do not converge (MAX_ITER cut to 1) stop both steps with the same
+    BoucWenConvergenceError (story, step, residual in the message)."""
+    from sstt_mj.structure.bouc_wen import BoucWen, BoucWenConvergenceError
+
+    messages = []
+    for python in (True, False):
+        nm = _newmark(monkeypatch, python, [BoucWen(0.001, n=4.0), None, None, None])
+        nm.MAX_ITER = 1
+        nm.reset()
+        with pytest.raises(BoucWenConvergenceError) as err:
+            for k in range(200):
+                nm.step([30.0 * np.sin(0.05 * k), 0.0])
+        messages.append((str(err.value), err.value.story, err.value.step))
+    assert messages[0] == messages[1]

@@ -500,6 +500,237 @@ def _stories_step(A, ns, qpos, applied):
         applied[yv[m]] = -(fh[m] * z[m])
 
 
+@intrinsic
+def _gesv(typingctx, fn, n, nrhs, a, lda, ipiv, b, ldb, info):
+    """LAPACK ``dgesv(n, nrhs, a, lda, ipiv, b, ldb, info)`` (Fortran: every argument an
+    address; 64-bit integers) at address ``fn``: the routine ``numpy.linalg.solve`` calls."""
+    sig = types.void(*([types.int64] * 9))
+
+    def codegen(context, builder, signature, args):
+        i64, f64 = ir.IntType(64), ir.DoubleType()
+        pi, pf = i64.as_pointer(), f64.as_pointer()
+        kinds = [pi, pi, pf, pi, pi, pf, pi, pi]
+        fnty = ir.FunctionType(ir.VoidType(), kinds)
+        builder.call(builder.inttoptr(args[0], fnty.as_pointer()),
+                     [builder.inttoptr(v, t) for v, t in zip(args[1:], kinds)])
+        return context.get_dummy_value()
+    return sig, codegen
+
+
+@numba.njit(cache=True)
+def _solve_of(fn, A, b, x):
+    """``x = numpy.linalg.solve(A, b)`` as numpy does it: ``A`` copied in column order,
+    ``b`` into ``x``, LAPACK's ``dgesv`` at address ``fn``; returns its ``info``."""
+    n = A.shape[0]
+    a = np.empty(n * n)
+    for i in range(n):
+        for j in range(n):
+            a[j * n + i] = A[i, j]
+    for i in range(n):
+        x[i] = b[i]
+    ints = np.empty(n + 5, dtype=np.int64)
+    ints[0], ints[1], ints[2], ints[3], ints[4] = n, 1, n, n, 0
+    base = ints.ctypes.data
+    _gesv(fn, base, base + 8, a.ctypes.data, base + 16, base + 40, x.ctypes.data, base + 24,
+          base + 32)
+    return ints[4]
+
+
+@numba.njit(cache=True)
+def _max_abs(a, n):
+    """``numpy.max(numpy.abs(a[:n]))`` (NaN if any is NaN)."""
+    m = abs(a[0])
+    if m != m:
+        return m
+    for i in range(1, n):
+        v = abs(a[i])
+        if v != v:
+            return v
+        if v > m:
+            m = v
+    return m
+
+
+@numba.njit(cache=True)
+def _tt(idx, v, out, nd):
+    """``out = T^T v``: story ``m`` (drift ``u_j - u_{j-1}``, ``j = idx[m]``) adds ``v[m]``
+    to dof ``j`` and takes it from dof ``j - 1`` (at most two terms a dof: any order of
+    the sum is the same number)."""
+    for i in range(nd):
+        out[i] = 0.0
+    for m in range(len(idx)):
+        j = idx[m]
+        out[j] += v[m]
+        if j > 0:
+            out[j - 1] -= v[m]
+
+
+@numba.njit(cache=True)
+def hysteretic_newmark_step(fns, M, C, S, S_inv, loads, inputs, state, zs, xs, energy, idx,
+                            bw, fh, coef, max_iter, out_state, out_z, out_x, out_energy,
+                            info):
+    """``HystereticNewmark.step`` (sstt_mj.structure.bouc_wen), the same operations in the
+    same order: the products through numpy's BLAS ``dgemv`` and LAPACK ``dgesv`` (``fns``:
+    their addresses), ``T`` and ``T^T`` summed directly (at most two terms of +-1).
+    ``coef``: ``dt, c1, c2, (0.5 - beta) dt^2, (1 - gamma) dt, gamma dt, TOL``. Returns the
+    iterations, -1 when they did not converge (``out_x``, ``info[3:]`` the residual;
+    ``info[:3]``: ``r_tol, du_norm, u_tol``), -2 for a singular tangent."""
+    gemv, gesv = fns[0], fns[1]
+    nd, ny, ni = M.shape[0], len(idx), loads.shape[1]
+    dt, c1, c2, cu, cv, gdt, tol = (coef[0], coef[1], coef[2], coef[3], coef[4], coef[5],
+                                    coef[6])
+    u0, v0, a0 = state[:nd], state[nd:2 * nd], state[2 * nd:]
+    p, uh, vh = np.empty(nd), np.empty(nd), np.empty(nd)
+    t1, t2, t3 = np.empty(nd), np.empty(nd), np.empty(nd)
+    _dgemv(gemv, nd, ni, loads.ctypes.data, inputs.ctypes.data, p.ctypes.data)
+    for i in range(nd):
+        uh[i] = u0[i] + dt * v0[i] + cu * a0[i]
+        vh[i] = v0[i] + cv * a0[i]
+    _dgemv(gemv, nd, nd, M.ctypes.data, uh.ctypes.data, t1.ctypes.data)
+    _dgemv(gemv, nd, nd, C.ctypes.data, uh.ctypes.data, t2.ctypes.data)
+    _dgemv(gemv, nd, nd, C.ctypes.data, vh.ctypes.data, t3.ctypes.data)
+    q = np.empty(nd)
+    for i in range(nd):
+        q[i] = p[i] + c1 * t1[i] + c2 * t2[i] - t3[i]
+    hz = np.empty(ny)
+    for m in range(ny):
+        hz[m] = fh[m] * zs[m]
+    _tt(idx, hz, t1, nd)
+    w = np.empty(nd)
+    for i in range(nd):
+        w[i] = q[i] - t1[i]
+    u = np.empty(nd)
+    _dgemv(gemv, nd, nd, S_inv.ctypes.data, w.ctypes.data, u.ctypes.data)
+    r_tol = tol * _max_abs(q, nd)
+    du_norm = np.inf
+    x, z1, kt = out_x, out_z, np.empty(ny)
+    r, du, KT = np.empty(nd), np.empty(nd), np.empty((nd, nd))
+    it = 0
+    while True:
+        for m in range(ny):
+            j = idx[m]
+            x[m] = u[j] - u[j - 1] if j > 0 else u[j]
+        for m in range(ny):
+            dx = x[m] - xs[m]
+            zm, dz = bw_update(bw[m], zs[m], dx, energy[m])
+            z1[m] = zm
+            kt[m] = fh[m] * dz
+        for m in range(ny):
+            hz[m] = fh[m] * z1[m]
+        _dgemv(gemv, nd, nd, S.ctypes.data, u.ctypes.data, t1.ctypes.data)
+        _tt(idx, hz, t2, nd)
+        for i in range(nd):
+            r[i] = t1[i] + t2[i] - q[i]
+        u_tol = tol * _max_abs(u, nd)
+        r_norm = _max_abs(r, nd)
+        if r_norm <= r_tol and du_norm <= u_tol:
+            break
+        if it == max_iter:
+            info[0], info[1], info[2] = r_tol, du_norm, u_tol
+            for i in range(nd):
+                info[3 + i] = r[i]
+            return -1
+        for i in range(nd):   # S + T^T diag(kt) T
+            for k in range(nd):
+                KT[i, k] = 0.0
+        for m in range(ny):
+            j = idx[m]
+            KT[j, j] += kt[m]
+            if j > 0:
+                KT[j - 1, j - 1] += kt[m]
+                KT[j, j - 1] -= kt[m]
+                KT[j - 1, j] -= kt[m]
+        for i in range(nd):
+            for k in range(nd):
+                KT[i, k] = S[i, k] + KT[i, k]
+            w[i] = -r[i]
+        if _solve_of(gesv, KT, w, du) > 0:
+            return -2
+        for i in range(nd):
+            u[i] = u[i] + du[i]
+        du_norm = _max_abs(du, nd)
+        it += 1
+    for i in range(nd):
+        a1 = c1 * (u[i] - uh[i])
+        out_state[i] = u[i]
+        out_state[nd + i] = vh[i] + gdt * a1
+        out_state[2 * nd + i] = a1
+    for m in range(ny):
+        out_energy[m] = energy[m] + bw_energy_increment(bw[m], zs[m], z1[m], x[m] - xs[m])
+    return it
+
+
+def lapack_reason() -> str | None:
+    """None when LAPACK's ``dgesv`` found gives ``numpy.linalg.solve``'s solutions to the
+    bit (random systems of the sizes of a building), else why not."""
+    try:
+        fn = _numpy_blas("scipy_dgesv_64_")
+    except (OSError, AttributeError) as exc:
+        return f"LAPACK's dgesv was not found ({exc})"
+    rng = np.random.default_rng(17)
+    for n in range(1, 12):
+        A = rng.standard_normal((n, n)) + n * np.eye(n)
+        b = rng.standard_normal(n)
+        x = np.empty(n)
+        if _solve_of(fn, A, b, x) != 0 or not np.array_equal(x, np.linalg.solve(A, b)):
+            return "numpy.linalg.solve does not use the LAPACK routine found"
+    return None
+
+
+class CompiledNewmark:
+    """:meth:`HystereticNewmark.step` compiled (:func:`hysteretic_newmark_step`), for
+    one integrator ``nm``; :func:`compiled_newmark` says whether it can be."""
+
+    def __init__(self, nm):
+        self.nm = nm
+        self.fns = np.array([_c_functions()[2], _numpy_blas("scipy_dgesv_64_")],
+                            dtype=np.int64)
+        self.idx = np.array(nm.idx, dtype=np.int64)
+        self.bw = story_rows(nm.params)
+        self.fh = np.array(nm.fh, dtype=np.float64)
+        dt, beta, gamma = nm.dt, nm.beta, nm.gamma
+        self.coef = np.array([dt, nm.c1, nm.c2, (0.5 - beta) * dt**2, (1 - gamma) * dt,
+                              gamma * dt, nm.TOL])
+        self.info = np.zeros(3 + nm.ndof)
+
+    def step(self, inputs, commit: bool):
+        """What ``HystereticNewmark.step(inputs, commit)`` does and returns."""
+        nm = self.nm
+        nd, ny = nm.ndof, len(self.idx)
+        state, z, x, energy = np.empty(3 * nd), np.empty(ny), np.empty(ny), np.empty(ny)
+        it = hysteretic_newmark_step(
+            self.fns, nm.M, nm.C, nm.S, nm.S_inv, nm.loads,
+            np.ascontiguousarray(inputs, dtype=np.float64), nm.state, nm.z, nm.x, nm.energy,
+            self.idx, self.bw, self.fh, self.coef, nm.MAX_ITER, state, z, x, energy,
+            self.info)
+        if it == -2:
+            raise np.linalg.LinAlgError("Singular matrix")
+        if it < 0:
+            i = self.info
+            nm._fail(x, nm.x, i[3:].copy(), i[0], i[1], i[2])
+        nm.last_iterations = it
+        if commit:
+            nm.state, nm.z, nm.x, nm.energy = state, z, x, energy
+            nm.steps += 1
+            return nm.state
+        nm.trial_z = z
+        return state
+
+
+def compiled_newmark(nm) -> CompiledNewmark | None:
+    """The compiled step of the hysteretic Newmark integrator ``nm``, or None where it runs
+    in Python: ``SSTT_PYTHON_LOOP`` set, its matrices not C-ordered float64, or numpy's
+    BLAS or LAPACK not the routines found (:func:`blas_reason`, :func:`lapack_reason`)."""
+    if _python_forced() or not nm.idx:
+        return None
+    for a in (nm.M, nm.C, nm.S, nm.S_inv, nm.loads, nm.state):
+        if not (a.flags.c_contiguous and a.dtype == np.float64):
+            return None
+    if blas_reason() or lapack_reason():
+        return None
+    return CompiledNewmark(nm)
+
+
 def story_rows(params) -> np.ndarray:
     """The :data:`BW_LEN` parameters of each ``BoucWen`` of ``params``, one row each."""
     rows = np.zeros((len(params), BW_LEN))

@@ -483,6 +483,7 @@ class HystereticNewmark:
         self.x = np.zeros(len(self.idx))
         self.energy = np.zeros(len(self.idx))
         self.degrading = any(p.degrading for p in self.params)
+        self._compiled = _compiled_step(self)
 
     def hysteretic_forces(self, z=None) -> np.ndarray:
         """``h_j = (1 - alpha) k0 x_y z_j`` of the yielding stories [N]."""
@@ -516,7 +517,11 @@ class HystereticNewmark:
 
     def step(self, inputs, commit: bool = True) -> np.ndarray:
         """Advance one step with the inputs at its end; returns ``[u, v, a]``. With
-        ``commit=False`` the state is left as it was (a trial step)."""
+        ``commit=False`` the state is left as it was (a trial step). Compiled where
+        :func:`sstt_mj.coupling.compiled.compiled_newmark` can (the same numbers;
+        ``SSTT_PYTHON_LOOP=1`` keeps this Python step)."""
+        if self._compiled is not None:
+            return self._compiled.step(inputs, commit)
         nd, dt, beta, gamma = self.ndof, self.dt, self.beta, self.gamma
         z0 = self.state
         u0, v0, a0 = z0[:nd], z0[nd:2 * nd], z0[2 * nd:]
@@ -584,6 +589,16 @@ class HystereticNewmark:
         for k in range(1, len(inputs)):
             out[k] = self.step(inputs[k])
         return out
+
+
+def _compiled_step(nm):
+    """The compiled step of ``nm`` (:func:`sstt_mj.coupling.compiled.compiled_newmark`), or
+    None (numba absent, ``SSTT_PYTHON_LOOP=1``, or what that function says)."""
+    try:
+        from sstt_mj.coupling.compiled import compiled_newmark
+    except ImportError:
+        return None
+    return compiled_newmark(nm)
 
 
 def newmark_for(sub, loads, dt: float, gamma: float = 0.5, beta: float = 1 / 6):
