@@ -13,11 +13,18 @@ rc = pytest.importorskip("rerun.chunk")
 
 
 @pytest.fixture(scope="module")
-def run_folder(tmp_path_factory):
+def written(tmp_path_factory):
+    """The 3 s paper case and its run folder, written by ``write_run`` as ``sstt run`` does
+    (the recording by a separate process)."""
     folder = tmp_path_factory.mktemp("replay") / "run"
     result = assemble.run(RunConfig().replace(motion={"duration_s": 3.0, "pga_of": "record"}))
     write_run(result, folder)
-    return folder
+    return result, folder
+
+
+@pytest.fixture(scope="module")
+def run_folder(written):
+    return written[1]
 
 
 SERIES = {f"/force/{s}" for s in ("desired_base_shear", "sent_reference", "achieved")} | {
@@ -189,3 +196,150 @@ def test_the_viewer_serves_both_ports_on_loopback(run_folder):
     finally:
         proc.terminate()
         proc.wait(10)
+
+
+# ---- the recording written by a separate process (sstt_mj.outputs.recording_process) -----
+
+def _arrays(result):
+    """The arrays write_run hands the recording (the histories and the entire structure)."""
+    h = result.histories.as_arrays()
+    h.update(entire_u=result.entire.u, entire_v=result.entire.v,
+             entire_a_abs=result.entire.a_abs)
+    return h
+
+
+def _entities(path):
+    """read_back without rerun's own recording properties (their start time differs)."""
+    return {e: cols for e, cols in read_back(path).items() if not e.startswith("/__")}
+
+
+def test_the_childs_recording_equals_the_in_process_one(written, tmp_path):
+    """Every entity, column and value (to the bit: float64 scalars, float32 poses, colours,
+    texts) of the recording the child wrote equals the one written in this process from the
+    same run."""
+    from sstt_mj.outputs.replay import write_recording
+
+    result, folder = written
+    inline = write_recording(result.config, _arrays(result), result.summary,
+                             tmp_path / "inline.rrd")
+    child, here = _entities(folder / "recording.rrd"), _entities(inline)
+    assert set(child) == set(here) and len(child) > 30
+    for ent in here:
+        assert child[ent] == here[ent], ent
+
+
+def _fake_rerun(tmp_path, monkeypatch):
+    """A ``rerun`` that cannot be imported, first on the child's path (the parent has the
+    real one imported already)."""
+    fake = tmp_path / "fake" / "rerun"
+    fake.mkdir(parents=True)
+    (fake / "__init__.py").write_text('raise ImportError("rerun is broken here (test)")\n')
+    monkeypatch.setenv("PYTHONPATH", str(fake.parent))
+
+
+def _no_figures(monkeypatch):
+    """write_run without its figures (a second of matplotlib that these tests do not
+    look at)."""
+    from sstt_mj.outputs import plots
+
+    monkeypatch.setattr(plots, "all_figures", lambda result, folder: None)
+
+
+def test_a_failing_child_is_a_clear_error_and_the_folder_stays_incomplete(tmp_path,
+                                                                          monkeypatch, capsys):
+    """``sstt run`` whose recording cannot be written: ``sstt: error:`` naming the file and
+    the child's own error, no traceback, exit 2; the folder keeps ``INCOMPLETE`` saying
+    why, has no summary, and no temporary file is left."""
+    from sstt_mj.cli import main
+
+    _fake_rerun(tmp_path, monkeypatch)
+    _no_figures(monkeypatch)
+    out = tmp_path / "run"
+    code = main(["run", "--duration", "1", "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2
+    error = [line for line in err.splitlines() if line.startswith("sstt: error:")]
+    assert len(error) == 1 and error[0].startswith(
+        f"sstt: error: {out / 'recording.rrd'}: the recording could not be written")
+    assert "rerun is broken here (test)" in error[0]
+    assert "Traceback" not in err
+    said = (out / "INCOMPLETE").read_text()
+    assert "failed" in said and "rerun is broken here (test)" in said
+    names = {p.name for p in out.iterdir()}
+    assert "summary.json" not in names and "recording.rrd" not in names
+    assert "histories.npz" in names and not [n for n in names if n.startswith(".")]
+
+
+@pytest.mark.parametrize("option, start_raises", [(False, AssertionError), (None, OSError)])
+def test_the_in_process_fallback(written, tmp_path, monkeypatch, option, start_raises):
+    """``recording_process=False`` never starts a child, and a child that cannot be started
+    (OSError) falls back: both write the recording here, equal to the child's. (A broken
+    rerun on the child's path proves no child wrote it.)"""
+    from sstt_mj.outputs import recording_process
+
+    def start(path):
+        raise start_raises("no child here")
+
+    monkeypatch.setattr(recording_process, "start", start)
+    _fake_rerun(tmp_path, monkeypatch)
+    _no_figures(monkeypatch)
+    result, folder = written
+    write_run(result, tmp_path / "run", recording_process=option)
+    assert not (tmp_path / "run" / "INCOMPLETE").exists()
+    assert _entities(tmp_path / "run" / "recording.rrd") == _entities(folder / "recording.rrd")
+
+
+def _can_start(queue):
+    from sstt_mj.outputs.recording_process import can_start
+
+    queue.put(can_start())
+
+
+def test_a_daemonic_worker_writes_in_process():
+    import multiprocessing
+
+    from sstt_mj.outputs.recording_process import can_start
+
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.Queue()
+    worker = ctx.Process(target=_can_start, args=(queue,), daemon=True)
+    worker.start()
+    assert queue.get(timeout=30) is False
+    worker.join(30)
+    assert can_start() is True   # this process (not daemonic) starts children
+
+
+def test_a_killed_parent_leaves_no_child_behind(tmp_path):
+    """A parent killed (SIGKILL) after starting the child: the child sees its stdin close
+    and exits at once, and writes nothing."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    parent = subprocess.Popen(
+        [sys.executable, "-c",
+         "import sys, time; from sstt_mj.outputs.recording_process import start; "
+         f"c = start({str(tmp_path / 'recording.rrd')!r}); print(c._proc.pid, flush=True); "
+         "time.sleep(60)"], stdout=subprocess.PIPE, text=True)
+    try:
+        child = int(parent.stdout.readline())
+    finally:
+        parent.kill()
+        parent.wait()
+
+    def alive(pid):   # a zombie (not reaped by a container's init) has exited
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                return f.read().split(")")[-1].split()[0] != "Z"
+        except FileNotFoundError:
+            return False
+
+    deadline = time.monotonic() + 20
+    while alive(child) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    if alive(child):
+        os.kill(child, signal.SIGKILL)
+        pytest.fail("the child outlived its killed parent by 20 s")
+    assert not list(tmp_path.iterdir())
