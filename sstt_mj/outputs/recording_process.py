@@ -1,10 +1,12 @@
 """Writing ``recording.rrd`` in a separate process, while the run's other files are written.
 
-:func:`start` launches ``python -m sstt_mj.outputs.recording_process PATH PARENT_PID`` and
-returns a :class:`RecordingProcess`; :meth:`RecordingProcess.send` hands it the
-:func:`~sstt_mj.outputs.replay.recording_payload` (pickled through the child's stdin, its length first, from a
-thread, so the parent goes on at once); :meth:`RecordingProcess.wait` waits for the file and
-raises :class:`RecordingFailed` with the child's own message when it could not be written.
+:func:`start` launches a new Python (``sys.executable``) running :func:`main` ``PATH
+PARENT_PID`` (the same ``sstt_mj`` as this process's) and returns a
+:class:`RecordingProcess`; :meth:`RecordingProcess.send` hands it the
+:func:`~sstt_mj.outputs.replay.recording_payload` (pickled through the child's stdin, its
+length first, from a thread, so the parent goes on at once); :meth:`RecordingProcess.wait`
+waits for the file and raises :class:`RecordingFailed` with the child's own message when it
+could not be written.
 
 The child imports rerun while the payload comes in, writes the recording to a temporary
 name beside ``PATH`` and moves it into place (:func:`sstt_mj.outputs.files.atomic_path`):
@@ -59,14 +61,13 @@ class RecordingProcess:
     def __init__(self, path):
         self.path = Path(path)
         self._log = tempfile.TemporaryFile()   # the child's stdout and stderr: never blocks
-        env = dict(os.environ)
-        root = str(Path(__file__).resolve().parents[2])   # where the sstt_mj package is
-        env["PYTHONPATH"] = os.pathsep.join([root] + ([env["PYTHONPATH"]]
-                                                      if env.get("PYTHONPATH") else []))
+        root = str(Path(__file__).resolve().parents[2])   # the sstt_mj this process runs
+        boot = (f"import sys; p = {root!r}; p in sys.path or sys.path.insert(0, p); "
+                f"from {__name__} import main; main(sys.argv[1:])")
         try:
             self._proc = subprocess.Popen(
-                [sys.executable, "-m", __name__, str(self.path), str(os.getpid())],
-                stdin=subprocess.PIPE, stdout=self._log, stderr=subprocess.STDOUT, env=env)
+                [sys.executable, "-c", boot, str(self.path), str(os.getpid())],
+                stdin=subprocess.PIPE, stdout=self._log, stderr=subprocess.STDOUT)
         except BaseException:
             self._log.close()
             raise
