@@ -27,7 +27,11 @@ What the recording holds (entity paths):
 ``/info``
     A text document with the configuration, the magnification and the summary.
 
-Everything time-varying is logged in bulk with ``send_columns``.
+Everything time-varying is logged in bulk with ``send_columns``. :func:`recording_payload`
+gathers all of it as plain data (with the run's modules: MuJoCo for the geometry, the
+building for the loops) and :func:`write_payload` logs it (NumPy and rerun only), so
+:mod:`sstt_mj.outputs.recording_process` can write it in a separate process;
+:func:`write_recording` does both here.
 
 :func:`viewer_command` is how ``sstt replay`` opens a recording: rerun's own viewer
 (``python -m rerun``), bound to 127.0.0.1 unless told otherwise (rerun's Python
