@@ -145,3 +145,23 @@ def test_hysteretic_newmark_compiled_fails_as_python(monkeypatch):
                 nm.step([30.0 * np.sin(0.05 * k), 0.0])
         messages.append((str(err.value), err.value.story, err.value.step))
     assert messages[0] == messages[1]
+
+
+@pytest.mark.parametrize("integration", ["backward_euler", "trapezoidal"])
+def test_story_response_compiled_is_pythons(monkeypatch, integration):
+    """BoucWenStory.response (the hysteresis figures and the summary recompute z from the
+    drifts) compiled and in Python: the same force and z to the bit, on a strided drift
+    column (as story_hysteresis passes it), with degradation and without."""
+    from sstt_mj.structure.bouc_wen import BoucWen, BoucWenStory
+
+    rng = np.random.default_rng(3)
+    drifts = np.column_stack([np.cumsum(rng.standard_normal(5000)) * 2e-4] * 2)
+    for p in (BoucWen(0.002, n=2.0, integration=integration),
+              BoucWen(0.002, n=3.0, delta_nu=0.3, delta_eta=0.2, integration=integration)):
+        story = BoucWenStory(3.0e5, p)
+        monkeypatch.setenv(compiled.ENV_PYTHON_LOOP, "1")
+        want = story.response(drifts[:, 1])
+        monkeypatch.delenv(compiled.ENV_PYTHON_LOOP)
+        got = story.response(drifts[:, 1])
+        assert np.array_equal(want[0], got[0]) and np.array_equal(want[1], got[1])
+        assert np.max(np.abs(drifts)) > 3 * 0.002   # well past the yield drift

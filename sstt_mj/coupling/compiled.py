@@ -731,6 +731,26 @@ def compiled_newmark(nm) -> CompiledNewmark | None:
     return CompiledNewmark(nm)
 
 
+@numba.njit(cache=True)
+def bw_response_z(b, x, z):
+    """``z`` of ``BoucWenStory.response`` along the drifts ``x`` (story row ``b``) into
+    ``z`` (``z[0] = 0``), the same operations in the same order."""
+    zk = ek = 0.0
+    z[0] = 0.0
+    for k in range(1, len(x)):
+        dx = x[k] - x[k - 1]
+        z0 = zk
+        zk = bw_update(b, zk, dx, ek)[0]
+        if b[BW_DEGRADING]:
+            ek += bw_energy_increment(b, z0, zk, dx)
+        z[k] = zk
+
+
+def compiled_response():
+    """:func:`bw_response_z`, or None where ``SSTT_PYTHON_LOOP`` keeps Python."""
+    return None if _python_forced() else bw_response_z
+
+
 def story_rows(params) -> np.ndarray:
     """The :data:`BW_LEN` parameters of each ``BoucWen`` of ``params``, one row each."""
     rows = np.zeros((len(params), BW_LEN))

@@ -322,8 +322,13 @@ class BoucWenStory:
         p = self.params
         x = np.asarray(drift, dtype=float)
         z = np.zeros(len(x))
+        fast = _compiled_response()   # the same loop compiled (SSTT_PYTHON_LOOP=1: Python)
+        if fast is not None and len(x):
+            from sstt_mj.coupling.compiled import story_rows
+
+            fast(story_rows([p])[0], np.ascontiguousarray(x), z)
         zk = ek = 0.0
-        for k in range(1, len(x)):
+        for k in range(1, len(x) if fast is None else 0):
             dx = x[k] - x[k - 1]
             nu, eta = p.nu_eta_over(ek, zk, dx)
             z0, zk = zk, p.update(zk, dx, p.yield_drift, p.n, p.beta, p.gamma, nu, eta)[0]
@@ -599,6 +604,15 @@ def _compiled_step(nm):
     except ImportError:
         return None
     return compiled_newmark(nm)
+
+
+def _compiled_response():
+    """The compiled loop of :meth:`BoucWenStory.response`, or None."""
+    try:
+        from sstt_mj.coupling.compiled import compiled_response
+    except ImportError:
+        return None
+    return compiled_response()
 
 
 def newmark_for(sub, loads, dt: float, gamma: float = 0.5, beta: float = 1 / 6):
