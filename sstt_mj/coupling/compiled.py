@@ -17,8 +17,13 @@ the histories are those of the Python path to the bit (``tests/test_compiled.py`
   functions of MuJoCo's own shared library, through their addresses), the sensors with
   their seeded noise (the rig's own ``numpy.random.Generator``, the samples of a structural
   step drawn at once: the same numbers in the same order),
-  the flexible mount's load cell, the end-stop bookkeeping; on the numerical twin the
-  actuator samples (its floors' step in Python once per structural step);
+  the flexible mount's load cell, the end-stop bookkeeping, the piston's seal friction
+  (``MuJoCoRig._seal_friction``: the piston's ``qfrc_constraint`` less its end stop's
+  limit row, the ``jointlimitfrc`` sensor, both at fixed addresses), the yielding stories
+  (``SampledStories.update``: :func:`bw_update_z` or :func:`bw_update_z_trapezoidal`,
+  with Baber-Noori degradation, the hysteretic forces into ``qfrc_applied`` and the ideal
+  table's drive); on the numerical twin the actuator samples (its floors' step in Python
+  once per structural step);
 * the records of the reference, command and load cell at the physics rate.
 
 With the linear Newmark computational floors and no compensator (the paper case, on the
@@ -35,11 +40,21 @@ sums in another order and differs in the last bits. No global state: no MuJoCo c
 installed (``mjcb_control`` is one per process); each :class:`CompiledSteps` holds its
 parts' addresses in its own arrays.
 
+Yielding Newmark floors (:class:`~sstt_mj.structure.bouc_wen.HystereticNewmark`: the
+computational floors, the twin's, the entire structure): their Newton step is
+:func:`hysteretic_newmark_step` (:class:`CompiledNewmark`, which the integrator takes at its
+construction, :func:`compiled_newmark`), its products and solves through numpy's own BLAS
+``dgemv`` and LAPACK ``dgesv`` (:func:`lapack_reason` checks the latter against
+``numpy.linalg.solve``); the structural step around it stays in Python, once per step.
+``BoucWenStory.response`` (the hysteresis figures) is :func:`bw_response_z`.
+
 What is not compiled runs in Python (:func:`compiled_steps` returns None and says why in
-:func:`not_compiled_reason`): a controller given as a ``module:Class``, yielding stories
-(Bouc-Wen forces), the piston's seal friction, a controller or rig of another type, a
-command check (the real-time target's). The environment variable ``SSTT_PYTHON_LOOP=1``
-forces the Python path (for debugging: the two paths give the same numbers).
+:func:`not_compiled_reason`): a controller given as a ``module:Class``, a controller, rig or
+actuator of another type, a command check (the real-time target's); the whole structural
+steps of :meth:`CompiledSteps.run_steps` also need linear Newmark computational floors and
+no compensator. The environment variable ``SSTT_PYTHON_LOOP=1`` forces the Python path
+everywhere (for debugging: the two paths give the same numbers;
+``tests/test_compiled.py``, ``tests/test_compiled_yielding.py``).
 
 State: while a run uses it, the parts' scalar states (the actuator's force and counts, the
 hydraulic pressures, the rig's load cell, the end-stop contact) live in this object's
