@@ -712,6 +712,7 @@ class CompiledNewmark:
         """What ``HystereticNewmark.step(inputs, commit)`` does and returns."""
         nm = self.nm
         nd, ny = nm.ndof, len(self.idx)
+        self.coef[6] = nm.TOL   # TOL and MAX_ITER read at every step, as the Python step does
         state, z, x, energy = np.empty(3 * nd), np.empty(ny), np.empty(ny), np.empty(ny)
         it = hysteretic_newmark_step(
             self.fns, nm.M, nm.C, nm.S, nm.S_inv, nm.loads,
