@@ -29,11 +29,12 @@ $(OPENSEES_STAMP): pyproject.toml | $(STAMP)
 		echo "make: the opensees extra did not install; tests/test_opensees.py will skip"
 	touch $(OPENSEES_STAMP)
 
+# -n auto: the tests spread over every core (pytest-xdist, in the test extra)
 test: $(STAMP) $(OPENSEES_STAMP)
-	$(BIN)/python -m pytest -q -m "not slow"
+	$(BIN)/python -m pytest -q -m "not slow" -n auto --dist worksteal
 
 test-all: $(STAMP) $(OPENSEES_STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist worksteal
 
 bench: $(STAMP)
 	$(BIN)/python bench/bench_backbone.py

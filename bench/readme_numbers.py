@@ -374,6 +374,16 @@ def speed_block(chichi):
     return "```\n$ python bench/bench_compiled.py\n" + text.rstrip() + "\n```"
 
 
+def sweep_speed_block(chichi):
+    """bench/bench_sweep_compiled.py: the 20-plant perturbed hydraulic sweep (80 runs) with
+    the force loop in Python and compiled, side by side (issue 16)."""
+    if chichi is None:
+        return "(not measured: the sweep's record, Chi-Chi TCU068-E, is not beside the checkout)"
+    cmd = [sys.executable, str(ROOT / "bench" / "bench_sweep_compiled.py")]
+    text = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+    return "```\n$ python bench/bench_sweep_compiled.py\n" + text.rstrip() + "\n```"
+
+
 def replace_block(text: str, name: str, body: str) -> str:
     pat = re.compile(rf"(<!-- numbers:{name} -->\n).*?(<!-- /numbers:{name} -->)", re.S)
     if not pat.search(text):
@@ -386,7 +396,7 @@ def main():
     ap.add_argument("--write", type=Path)
     ap.add_argument("--shared", type=Path, default=ROOT.parent / "shared")
     ap.add_argument("--only", help="comma-separated blocks to re-measure "
-                                   "(results, loop, bench, sweep, compensators, bridge, replay, force, sweep_bench, plan, interaction, in_stroke, force_bases, identify_bases, hydraulic_bench, perturbed, yielding, opensees); default all")
+                                   "(results, loop, bench, sweep, compensators, bridge, replay, force, sweep_bench, plan, interaction, in_stroke, force_bases, identify_bases, hydraulic_bench, perturbed, yielding, opensees, speed, sweep_speed); default all")
     a = ap.parse_args()
     chichi = a.shared / "ground_motions" / "RSN1505_CHICHI_TCU068-E.AT2"
     chichi = chichi if chichi.exists() else None
@@ -402,6 +412,7 @@ def main():
 
     makers.update(hydraulic_blocks(chichi))
     makers["speed"] = lambda: speed_block(chichi)   # bench/bench_compiled.py
+    makers["sweep_speed"] = lambda: sweep_speed_block(chichi)   # bench_sweep_compiled.py
     names = a.only.split(",") if a.only else list(makers)
     for name in names:  # each block is written as soon as it is measured
         body = makers[name]()
