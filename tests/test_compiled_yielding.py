@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_compiled import _same
 
 from sstt_mj.config import RunConfig
 from sstt_mj.coupling import compiled
 from sstt_mj.structure.bouc_wen import update_z, update_z_trapezoidal
-from test_compiled import _same
 
 ROOT = Path(__file__).resolve().parents[1]
 

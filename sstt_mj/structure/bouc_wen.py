@@ -324,7 +324,7 @@ class BoucWenStory:
         z = np.zeros(len(x))
         fast = _compiled_response()   # the same loop compiled (SSTT_PYTHON_LOOP=1: Python)
         if fast is not None and len(x):
-            from sstt_mj.coupling.compiled import story_rows
+            from sstt_mj.structure.bouc_wen_compiled import story_rows
 
             fast(story_rows([p])[0], np.ascontiguousarray(x), z)
         zk = ek = 0.0
@@ -523,7 +523,7 @@ class HystereticNewmark:
     def step(self, inputs, commit: bool = True) -> np.ndarray:
         """Advance one step with the inputs at its end; returns ``[u, v, a]``. With
         ``commit=False`` the state is left as it was (a trial step). Compiled where
-        :func:`sstt_mj.coupling.compiled.compiled_newmark` can (the same numbers;
+        :func:`sstt_mj.structure.bouc_wen_compiled.compiled_newmark` can (the same numbers;
         ``SSTT_PYTHON_LOOP=1`` keeps this Python step)."""
         if self._compiled is not None:
             return self._compiled.step(inputs, commit)
@@ -597,10 +597,10 @@ class HystereticNewmark:
 
 
 def _compiled_step(nm):
-    """The compiled step of ``nm`` (:func:`sstt_mj.coupling.compiled.compiled_newmark`), or
+    """The compiled step of ``nm`` (:func:`sstt_mj.structure.bouc_wen_compiled.compiled_newmark`), or
     None (numba absent, ``SSTT_PYTHON_LOOP=1``, or what that function says)."""
     try:
-        from sstt_mj.coupling.compiled import compiled_newmark
+        from sstt_mj.structure.bouc_wen_compiled import compiled_newmark
     except ImportError:
         return None
     return compiled_newmark(nm)
@@ -609,7 +609,7 @@ def _compiled_step(nm):
 def _compiled_response():
     """The compiled loop of :meth:`BoucWenStory.response`, or None."""
     try:
-        from sstt_mj.coupling.compiled import compiled_response
+        from sstt_mj.structure.bouc_wen_compiled import compiled_response
     except ImportError:
         return None
     return compiled_response()
