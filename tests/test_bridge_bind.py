@@ -122,6 +122,56 @@ def test_sstt_replay_without_a_display_listens_on_loopback_only(tmp_path):
         log.close()
 
 
+def _processes_naming(text: str) -> list[int]:
+    """The live processes whose command line holds ``text`` (from /proc)."""
+    pids = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/cmdline", "rb") as fh:
+                    cmd = fh.read().decode(errors="replace")
+                with open(f"/proc/{d}/stat") as fh:
+                    zombie = fh.read().rsplit(")", 1)[1].split()[0] == "Z"
+            except OSError:
+                continue
+            if text in cmd and not zombie:
+                pids.append(int(d))
+    return pids
+
+
+def test_sstt_replay_told_to_stop_leaves_no_viewer_behind(tmp_path):
+    """SIGTERM to ``sstt replay`` alone (not its group: a lab's ``kill PID``) stops the
+    viewer it started, rerun's binary included (it is a grandchild: ``python -m rerun``
+    starts it); before, both were left serving."""
+    pytest.importorskip("rerun")
+    rrd = _tiny_recording(tmp_path / "recording.rrd")
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    proc = subprocess.Popen([sys.executable, "-m", "sstt_mj.cli", "replay", str(rrd),
+                             "--port", "0", "--grpc-port", "0"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
+                            start_new_session=True)
+    try:
+        t_end = time.monotonic() + 60
+        while time.monotonic() < t_end and len(_processes_naming(str(rrd))) < 3:
+            time.sleep(0.2)   # sstt, python -m rerun, rerun's binary
+        assert len(_processes_naming(str(rrd))) >= 3, "the viewer did not start"
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(20)
+        t_end = time.monotonic() + 10
+        while time.monotonic() < t_end and _processes_naming(str(rrd)):
+            time.sleep(0.2)
+        assert _processes_naming(str(rrd)) == [], "a viewer process outlived sstt replay"
+    finally:
+        for pid in _processes_naming(str(rrd)):   # never leave one behind, even failing
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
 def test_the_viewer_command_always_names_the_bind_address():
     from sstt_mj.outputs.replay import viewer_command
 

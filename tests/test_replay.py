@@ -172,7 +172,7 @@ def test_the_viewer_serves_both_ports_on_loopback(run_folder):
     import time
     import urllib.request
 
-    from sstt_mj.outputs.replay import viewer_command
+    from sstt_mj.outputs.replay import stop_group, viewer_command
 
     ports = []
     for _ in range(2):   # two free ports, released just before rerun takes them
@@ -182,7 +182,8 @@ def test_the_viewer_serves_both_ports_on_loopback(run_folder):
     web, grpc = ports
     proc = subprocess.Popen(viewer_command(run_folder / "recording.rrd", display=False,
                                            web_port=web, grpc_port=grpc),
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)   # rerun's binary is its child
     try:
         deadline, page = time.monotonic() + 30.0, None
         while time.monotonic() < deadline and page is None:
@@ -194,8 +195,7 @@ def test_the_viewer_serves_both_ports_on_loopback(run_folder):
         with socket.create_connection(("127.0.0.1", grpc), timeout=5):
             pass
     finally:
-        proc.terminate()
-        proc.wait(10)
+        stop_group(proc)   # the wrapper and rerun's binary: no server left behind
 
 
 # ---- the recording written by a separate process (sstt_mj.outputs.recording_process) -----

@@ -388,17 +388,55 @@ def open_viewer(path, display: bool, bind: str = LOOPBACK, web_port: int = WEB_P
                 f"  (web viewer on {bind}:{web_port}, the recording over gRPC on "
                 f"{bind}:{grpc}; from another machine forward both ports first: "
                 f"{ssh_forward(web_port, grpc)}); Ctrl-C to stop")
-    proc = subprocess.Popen(cmd)
+    # the viewer in a process group of its own (``python -m rerun`` starts rerun's binary
+    # as a child): stopping it stops the whole group, never leaves a server behind, also
+    # when this process is told to stop (SIGTERM, SIGHUP) rather than interrupted
+    proc = subprocess.Popen(cmd, start_new_session=True)
+
+    def _stop(signum, frame):
+        raise KeyboardInterrupt
+
+    import signal
+
+    handlers = {}
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        try:
+            handlers[sig] = signal.signal(sig, _stop)
+        except ValueError:   # not the main thread: the caller owns the signals
+            pass
     try:
         return proc.wait()
     except KeyboardInterrupt:
-        proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        stop_group(proc)
         return 0
+    finally:
+        for sig, old in handlers.items():
+            signal.signal(sig, old)
+        if proc.poll() is None:
+            stop_group(proc)
+
+
+def stop_group(proc, timeout_s: float = 10.0) -> None:
+    """Stop ``proc`` and every process of its group (SIGTERM, then SIGKILL after
+    ``timeout_s``); ``proc`` must have been started with ``start_new_session=True``."""
+    import os
+    import signal
+
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            break
+        try:
+            proc.wait(timeout_s)
+            break
+        except subprocess.TimeoutExpired:
+            continue
+    try:   # the group may outlive its leader a moment (rerun's binary after its wrapper)
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    proc.wait()
 
 
 UNITS = (  # entity path prefix -> unit of its values (the first match wins)
