@@ -9,6 +9,18 @@ import pytest
 # must be set before any test imports mujoco.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+LONG_FIRST = ("test_tutorial.py", "test_readme_commands.py", "test_packaging.py",
+              "test_sweep.py", "test_sweep_hardening.py", "test_bridge_e2e.py",
+              "test_bridge_faults.py", "test_sweep_sampling.py")
+"""The files of the longest tests (tens of seconds of subprocesses each, measured with
+``--durations``), run first: spread over the cores by ``make test`` (``-n auto``), a long
+test started last would finish alone after the others."""
+
+
+def pytest_collection_modifyitems(session, config, items):
+    rank = {name: k for k, name in enumerate(LONG_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(LONG_FIRST)))   # stable
+
 
 @pytest.fixture(scope="session")
 def shared_dir() -> Path:
