@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import tempfile
 import time
@@ -53,12 +54,15 @@ def main():
     t0 = time.perf_counter()
     result = assemble.run(cfg)
     t_run = time.perf_counter() - t0
-    without, with_ = [], []
+    without, with_, child_cpu = [], [], 0.0
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(a.repeat):
             without.append(_timed(write_run, result, Path(tmp) / f"without{k}",
                                   recording=False))
+            r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
             with_.append(_timed(write_run, result, Path(tmp) / f"with{k}"))
+            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            child_cpu += (r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime) / a.repeat
         size = (Path(tmp) / "with0" / "recording.rrd").stat().st_size
         from sstt_mj.outputs.replay import write_recording
 
@@ -79,7 +83,8 @@ def main():
     print(f"write_run without recording.rrd (median of {max(1, len(without) - 1)}):  "
           f"{base:7.2f} s")
     print(f"write_run with it ({size / 1e6:.1f} MB, separate process), first in the "
-          f"process: {with_[0]:.2f} s, later: {statistics.median(with_[1:] or with_):.2f} s")
+          f"process: {with_[0]:.2f} s, later: {statistics.median(with_[1:] or with_):.2f} s "
+          f"(the child's CPU time: {child_cpu:.2f} s)")
     print(f"recording's cost to the user (with - without): first {cost_first:5.2f} s = "
           f"{cost_first / t_run:.3f} of the run, later {cost_later:5.2f} s = "
           f"{cost_later / t_run:.3f}")
