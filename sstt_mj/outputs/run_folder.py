@@ -282,8 +282,8 @@ def write_run(result, folder, recording: bool = True,
                 child.wait()
             except rp.RecordingFailed as exc:
                 error = RunFolderError(
-                    f"{folder / files.RECORDING}: the recording could not be written "
-                    f"({exc}); run again, or without it (sstt run --no-recording)")
+                    f"{(folder / files.RECORDING).absolute()}: the recording could not be "
+                    f"written ({exc}); run again, or without it (sstt run --no-recording)")
                 mark_failed(folder, error)
                 raise error from None
             finally:
