@@ -226,6 +226,30 @@ def test_the_childs_recording_equals_the_in_process_one(written, tmp_path):
     assert set(child) == set(here) and len(child) > 30
     for ent in here:
         assert child[ent] == here[ent], ent
+    layout = _blueprint(inline)
+    assert _blueprint(folder / "recording.rrd") == layout
+    assert "TimeAxis:view_range" in layout and "VisibleTimeRanges:ranges" in layout
+
+
+def _blueprint(path):
+    """The blueprint's components: column -> sorted values, the views' random ids and the
+    log times left out (they differ between any two recordings). A child that lost the
+    time axes (pyarrow failing on a pandas it could not import) fails here."""
+    import re
+
+    ids = re.compile(r"[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}")
+    reader = rc.RrdReader(str(path))
+    out = {}
+    for entry in reader.blueprints():
+        for chunk in reader.store(store=entry).stream():
+            rb = chunk.to_record_batch()
+            for name in rb.schema.names:
+                if (name in ("blueprint", "log_time", "ViewportBlueprint:root_container")
+                        or name.startswith("rerun.controls")):   # the last: an id's bytes
+                    continue
+                out.setdefault(name, []).extend(ids.sub("ID", repr(v))
+                                                for v in rb.column(name).to_pylist())
+    return {k: sorted(v) for k, v in out.items()}
 
 
 def _fake_rerun(tmp_path, monkeypatch):

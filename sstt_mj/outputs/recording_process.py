@@ -131,6 +131,19 @@ def start(path) -> RecordingProcess:
     return RecordingProcess(path)
 
 
+class _NoPandas:
+    """An import finder for which pandas is not installed: ``import pandas`` raises
+    ModuleNotFoundError, as where it is absent, so pyarrow goes on without it. (Not
+    ``sys.modules["pandas"] = None``: Cython's import, pyarrow's, takes that None for the
+    module and fails on it.)"""
+
+    def find_spec(self, name, path=None, target=None):
+        if name == "pandas" or name.startswith("pandas."):
+            raise ModuleNotFoundError(f"No module named {name!r} (not needed to write a "
+                                      "recording)", name=name)
+        return None
+
+
 def _watch_parent(parent: int, stdin) -> None:
     """Return once the parent is gone: end of file on stdin, or a new parent process."""
     fd = stdin.fileno()
@@ -168,7 +181,8 @@ def main(argv: list[str]) -> None:
         os._exit(EXIT_PARENT_GONE)
 
     threading.Thread(target=receive, name="sstt-recording-receive", daemon=True).start()
-    sys.modules.setdefault("pandas", None)   # see the module's docstring
+    if "pandas" not in sys.modules:   # see the module's docstring
+        sys.meta_path.insert(0, _NoPandas())
     try:
         import rerun  # noqa: F401  (imported while the payload comes in)
         import rerun.blueprint  # noqa: F401
