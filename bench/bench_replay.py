@@ -7,7 +7,8 @@ motion) and times, in this one process:
 
 * the run (reference, substructured test, metrics);
 * ``write_run`` without the recording and with it, alternately (the first ``write_run``
-  without it pays matplotlib's first figures and is left out of the baseline). The
+  without it pays matplotlib's first figures and is left out of the baseline; of the
+  others, the least time of each kind, the least disturbed by other work). The
   recording's cost to the user is the difference: ``write_run`` writes it in a separate
   process while it writes the histories and draws the figures, so what is left is what does
   not overlap (on a busy machine, the child's CPU time competes with the parent's);
@@ -22,7 +23,6 @@ from __future__ import annotations
 import argparse
 import os
 import resource
-import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -46,8 +46,8 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("motion", nargs="?", default=str(CHICHI) if CHICHI.exists() else "")
     ap.add_argument("--rig", choices=["twin", "mujoco"], default="twin")
-    ap.add_argument("--repeat", type=int, default=3,
-                    help="write_run pairs (without, with the recording); default 3")
+    ap.add_argument("--repeat", type=int, default=4,
+                    help="write_run pairs (without, with the recording); default 4")
     a = ap.parse_args()
     rig = {"kind": a.rig} if a.rig == "twin" else {"kind": a.rig, "end_stops": False}
     cfg = RunConfig().replace(motion={"file": a.motion}, rig=rig)
@@ -71,19 +71,19 @@ def main():
         arrays.update(entire_u=E.u, entire_v=E.v, entire_a_abs=E.a_abs)
         inline = [_timed(write_recording, cfg, arrays, result.summary,
                          Path(tmp) / f"inline{k}.rrd") for k in range(3)]
-    base = statistics.median(without[1:]) if len(without) > 1 else without[0]
+    base = min(without[1:] or without)   # min: the least disturbed by other work
     cost_first = with_[0] - base
-    cost_later = statistics.median(with_[1:]) - base if len(with_) > 1 else cost_first
+    cost_later = min(with_[1:] or with_) - base
     in_first, in_later = inline[0], min(inline[1:])
     T = float(result.histories.t[-1])
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"motion {result.motion.name}, {T:.0f} s simulated, rig {a.rig}; "
           f"{os.cpu_count()} cores, load average {load:.1f}")
     print(f"run (reference + substructured + metrics):       {t_run:7.2f} s")
-    print(f"write_run without recording.rrd (median of {max(1, len(without) - 1)}):  "
+    print(f"write_run without recording.rrd (least of {max(1, len(without) - 1)}):   "
           f"{base:7.2f} s")
     print(f"write_run with it ({size / 1e6:.1f} MB, separate process), first in the "
-          f"process: {with_[0]:.2f} s, later: {statistics.median(with_[1:] or with_):.2f} s "
+          f"process: {with_[0]:.2f} s, later: {min(with_[1:] or with_):.2f} s "
           f"(the child's CPU time: {child_cpu:.2f} s)")
     print(f"recording's cost to the user (with - without): first {cost_first:5.2f} s = "
           f"{cost_first / t_run:.3f} of the run, later {cost_later:5.2f} s = "

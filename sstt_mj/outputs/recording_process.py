@@ -137,11 +137,10 @@ class _NoPandas:
     ``sys.modules["pandas"] = None``: Cython's import, pyarrow's, takes that None for the
     module and fails on it.)"""
 
-    def find_spec(self, name, path=None, target=None):
+    def find_spec(self, name, path=None, target=None):   # None: another finder's turn
         if name == "pandas" or name.startswith("pandas."):
             raise ModuleNotFoundError(f"No module named {name!r} (not needed to write a "
                                       "recording)", name=name)
-        return None
 
 
 def _watch_parent(parent: int, stdin) -> None:
@@ -184,8 +183,7 @@ def main(argv: list[str]) -> None:
     if "pandas" not in sys.modules:   # see the module's docstring
         sys.meta_path.insert(0, _NoPandas())
     try:
-        import rerun  # noqa: F401  (imported while the payload comes in)
-        import rerun.blueprint  # noqa: F401
+        import rerun.blueprint  # noqa: F401  (imported while the payload comes in)
 
         from sstt_mj.outputs import files
         from sstt_mj.outputs.replay import write_payload
