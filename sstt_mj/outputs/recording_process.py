@@ -166,14 +166,15 @@ def main(argv: list[str]) -> None:
 
     def receive():   # bytes only: no import in this thread (the main one imports rerun)
         stdin = os.fdopen(0, "rb", closefd=False)   # not sys.stdin: no lock at shutdown
-        head = stdin.read(8)
+        head, data, size = stdin.read(8), b"", -1
         if len(head) == 8:
             size = struct.unpack(">Q", head)[0]
             data = stdin.read(size)
-            if len(data) == size:   # else the parent went away while sending
-                box["data"] = data
+        whole = len(data) == size   # else the parent went away before or while sending
+        if whole:
+            box["data"] = data
         arrived.set()
-        if "data" in box:
+        if whole:   # (not box: the main thread takes the data out of it)
             _watch_parent(parent, stdin)
         for tmp in temporary:
             tmp.unlink(missing_ok=True)
