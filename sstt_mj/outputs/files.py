@@ -20,7 +20,7 @@ import numpy as np
 CONFIG = "config.toml"
 """The resolved configuration; ``sstt run --config config.toml`` repeats the run."""
 HISTORIES = "histories.npz"
-"""Every time history, compressed (``numpy.load``); entire-structure arrays carry ``entire_``;
+"""Every time history, stored uncompressed (``numpy.load``); entire-structure arrays carry ``entire_``;
 ``_meta`` labels them (:func:`history_meta`)."""
 HISTORIES_SCHEMA = "sstt_mj.histories/2"
 """Version of ``histories.npz``'s layout: ``/2`` has the ``_meta`` table and the table's
@@ -147,10 +147,12 @@ def history_meta(arrays: dict[str, np.ndarray], split_floor: int | None = None) 
         out[name] = row
     return {"schema": HISTORIES_SCHEMA, "floors": "bottom first", "arrays": out}
 
-def write_histories(folder, arrays: dict[str, np.ndarray], compressed: bool = True,
+def write_histories(folder, arrays: dict[str, np.ndarray], compressed: bool = False,
                     split_floor: int | None = None) -> Path:
-    """``histories.npz`` of a run, compressed unless ``compressed=False`` (the cheap
-    checkpoints of a running run), with its ``_meta`` table (:func:`history_meta`)."""
+    """``histories.npz`` of a run, with its ``_meta`` table (:func:`history_meta`); stored
+    uncompressed unless ``compressed=True``: floating-point histories barely deflate (the
+    90 s paper case: 31.7 MB stored, 25.5 MB deflated) and deflating them cost 1.0 s
+    against 0.17 s, more than the compiled run itself."""
     path = Path(folder) / HISTORIES
     arrays = {k: v for k, v in arrays.items() if k != META}
     arrays[META] = np.array(json.dumps(history_meta(arrays, split_floor)))
