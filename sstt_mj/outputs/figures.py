@@ -29,6 +29,8 @@ import numpy as np
 from sstt_mj.outputs.files import atomic_path
 
 PNG_DPI = 150
+PNG_COMPRESS_LEVEL = 3   # zlib level: 3 encodes in 0.7 of the time of PIL's 6, files 11 % larger
+PAD_INCH = 0.1   # white margin around the tight box of what is drawn [inch]
 VECTOR_SUFFIX = ".svg"
 LENGTH_UNIT = "mm"
 
@@ -161,29 +163,80 @@ def save(fig, path) -> Path:
 
     The axis labels carry SVG ids ``xlabel-K``/``ylabel-K`` (K: the axes' index in
     ``fig.axes``), so the vector copy names them. A figure made without a layout engine gets
-    ``tight_layout``; the picture is cropped to the figure's tight box (computed once for
-    both files), which keeps legends and colour bars outside the axes in it."""
+    matplotlib's tight layout, one with an engine (constrained) its engine's layout; the
+    layout is then frozen, and the picture is cropped to the figure's tight box plus
+    :data:`PAD_INCH` a side (computed once for both files), which keeps legends and colour
+    bars outside the axes in it. Each file is one draw (:func:`_layout_once`)."""
     import matplotlib
     import matplotlib.pyplot as plt
 
     path = Path(path)
-    if fig.get_layout_engine() is None:
-        fig.tight_layout()
-    else:   # constrained layout places the artists at a draw: before measuring the box
-        fig.draw_without_rendering()
+    _layout_once(fig)
     for k, ax in enumerate(fig.axes):
         ax.xaxis.label.set_gid(f"xlabel-{k}")
         ax.yaxis.label.set_gid(f"ylabel-{k}")
     try:
-        box = fig.get_tightbbox(fig.canvas.get_renderer()).padded(0.1)   # [inch]
+        box = fig.get_tightbbox(fig.canvas.get_renderer()).padded(PAD_INCH)   # [inch]
         with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=PNG_DPI, bbox_inches=box)
+            fig.savefig(tmp, dpi=PNG_DPI, bbox_inches=box,
+                        pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
         with matplotlib.rc_context({"svg.fonttype": "none", "svg.hashsalt": "sstt_mj"}), \
                 atomic_path(path.with_suffix(VECTOR_SUFFIX)) as tmp:
             fig.savefig(tmp, format="svg", bbox_inches=box, metadata={"Date": None})
     finally:
         plt.close(fig)
     return path
+
+
+def _layout_once(fig) -> None:
+    """Lay ``fig`` out and leave it without a layout engine, so that neither the box
+    measurement nor the two ``savefig`` calls lay it out again: each file is one draw.
+
+    Every pass over a figure (a layout, a tight box, a draw) places and measures every tick
+    and text, the expensive part of saving. ``fig.tight_layout()`` leaves a placeholder
+    engine behind, and ``savefig`` draws a figure that has an engine twice (once without
+    rendering, for the engine) -- two draws per file. Here
+
+    * the tight layout runs through :class:`~matplotlib.layout_engine.TightLayoutEngine`
+      directly (which sets no engine) and measures each axes once instead of once in each of
+      its two passes (the axes do not move between them: the subplot parameters are set after
+      both), the same subplot parameters as ``fig.tight_layout()``;
+    * a constrained layout runs as the earlier ``draw_without_rendering`` and PNG
+      ``savefig`` ran it: at the figure's dpi, then at :data:`PNG_DPI`, so that the PNG
+      shows the same layout as before. Twice, because it need not settle: with a legend
+      wider than its axes (the sweep maps) each pass narrows the axes a little further. The
+      engine is then dropped (``_layout_engine``: matplotlib has no public way to remove
+      one; ``tests/test_figures.py`` fails if this stops working).
+
+    Measured by ``bench/bench_figures.py``."""
+    from matplotlib.layout_engine import TightLayoutEngine
+
+    engine = fig.get_layout_engine()
+    if engine is not None:
+        engine.execute(fig)
+        dpi = fig.dpi
+        try:
+            fig.set_dpi(PNG_DPI)
+            engine.execute(fig)
+        finally:
+            fig.set_dpi(dpi)
+        fig._layout_engine = None
+        return
+    for ax in fig.axes:
+        memo, measure = {}, ax.get_tightbbox
+
+        def once(renderer=None, *, _memo=memo, _measure=measure, **kw):
+            key = (id(renderer), tuple(sorted(kw.items())))
+            if key not in _memo:
+                _memo[key] = _measure(renderer, **kw)
+            return _memo[key]
+
+        ax.get_tightbbox = once
+    try:
+        TightLayoutEngine().execute(fig)
+    finally:
+        for ax in fig.axes:
+            del ax.get_tightbbox
 
 
 def units_of(label: str) -> list[str]:
