@@ -66,6 +66,21 @@ def captured(monkeypatch):
     return out
 
 
+def assert_margins(ink, name):
+    """Nothing cut off at the picture's borders and no more white than the pad: on each side
+    the first drawn pixel lies between 0.04 inch (6 px) and 0.2 inch (30 px) from the edge.
+    The crop pads the tight box by 0.1 inch (15 px); the box is measured at the figure's own
+    dpi, so text drawn at 150 dpi may reach up to 5 px beyond it (hinting: measured 10 px from
+    the edge at the least, a right-hand legend's frame), and a box's own blank part (a text's
+    descent, a legend below) leaves up to 23 px. Anything cut at a border is ink at 0 px."""
+    rows, cols = np.nonzero(ink.any(axis=1))[0], np.nonzero(ink.any(axis=0))[0]
+    assert rows.size and cols.size, name
+    gaps = {"top": rows[0], "bottom": ink.shape[0] - 1 - rows[-1],
+            "left": cols[0], "right": ink.shape[1] - 1 - cols[-1]}
+    for side, gap in gaps.items():
+        assert 0.04 * figures.PNG_DPI <= gap <= 0.2 * figures.PNG_DPI, (name, side, gaps)
+
+
 def check(captured, expected_names):
     """The checks of the module docstring on every captured figure."""
     from PIL import Image
@@ -79,9 +94,11 @@ def check(captured, expected_names):
         # before the layout cuts a title or a colour bar off (100 px and more)
         with Image.open(path) as png:
             size = png.size
+            ink = (np.asarray(png.convert("RGB")) < 250).any(axis=2)   # not white
         want = ((box.width + 0.2) * figures.PNG_DPI, (box.height + 0.2) * figures.PNG_DPI)
         for got, w in zip(size, want):
             assert abs(got - w) <= max(2.0, 0.015 * w), (path.name, size, want)
+        assert_margins(ink, path.name)
         labels = [a[k] for a in axes for k in ("x", "y") if a[k]]
         assert labels, path.name   # a categorical axis (the plan's rows, box groups) has none
         lengths = set()
@@ -206,3 +223,89 @@ def test_label_table_and_window():
     t = np.linspace(0.0, 10.0, 100001)
     t5, t95 = figures.arias_window(t, np.sin(2 * np.pi * 10 * t))
     assert abs(t5 - 0.5) < 0.05 and abs(t95 - 9.5) < 0.05
+
+
+def _figure_with_outside_legend(where, layout=None):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 1, figsize=(6, 4), sharex=True, layout=layout)
+    t = np.linspace(0.0, 10.0, 500)
+    for k, ax in enumerate(axes):
+        ax.plot(t, np.sin(t + k), label="a rather long legend entry for the first curve")
+        ax.plot(t, np.cos(t + k), label="second [mm]")
+        ax.set_ylabel(f"displacement {k} [mm]")
+    axes[-1].set_xlabel("time [s]")
+    if layout == "constrained":
+        fig.colorbar(axes[0].scatter(t[:5], t[:5], c=t[:5]), ax=axes, label="colour [-]")
+    figures.legend_outside(axes[0], where)
+    return fig
+
+
+@pytest.mark.parametrize("where,layout", [("right", None), ("below", None),
+                                          ("below", "constrained")])
+def test_saved_legend_inside_and_one_draw_per_file(tmp_path, where, layout):
+    """``figures.save`` on a figure whose legend lies outside its axes (beside, below; with a
+    colour bar and a constrained layout): the legend, measured at the PNG's 150 dpi, lies
+    inside the PNG with its frame drawn there, nothing touches the borders, and each file is
+    one draw (matplotlib's ``savefig`` draws a figure that keeps a layout engine twice: this
+    fails if ``_layout_once`` no longer removes the engine)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from PIL import Image
+
+    fig = _figure_with_outside_legend(where, layout)
+    draws = []
+    draw = Figure.draw
+
+    def counting(self, renderer):
+        draws.append(type(renderer).__name__)
+        return draw(self, renderer)
+
+    Figure.draw = counting
+    try:
+        figures.save(fig, tmp_path / "f.png")
+    finally:
+        Figure.draw = draw
+    assert sorted(draws) == ["MixedModeRenderer", "RendererAgg"], draws
+    assert fig.get_layout_engine() is None
+    with Image.open(tmp_path / "f.png") as png:
+        width, height = png.size
+        ink = (np.asarray(png.convert("RGB")) < 250).any(axis=2)
+    assert_margins(ink, where)
+    # the crop: the tight box at the figure's dpi plus 0.1 inch; the legend at 150 dpi
+    box = fig.get_tightbbox(FigureCanvasAgg(fig).get_renderer()).padded(0.1)   # [inch]
+    fig.set_dpi(figures.PNG_DPI)
+    leg = fig.axes[0].get_legend().get_window_extent(FigureCanvasAgg(fig).get_renderer())
+    x0, x1 = leg.x0 - box.x0 * figures.PNG_DPI, leg.x1 - box.x0 * figures.PNG_DPI
+    y0, y1 = (height - (leg.y1 - box.y0 * figures.PNG_DPI),
+              height - (leg.y0 - box.y0 * figures.PNG_DPI))   # PNG rows count from the top
+    assert 0 < x0 < x1 < width and 0 < y0 < y1 < height, ((x0, x1, y0, y1), (width, height))
+    i0, i1, j0, j1 = int(y0) + 2, int(y1) - 2, int(x0) + 2, int(x1) - 2
+    assert ink[i0:i1, j0:j1].mean() > 0.02, "no legend drawn where it was placed"
+
+
+def test_layout_is_the_one_savefig_drew():
+    """``_layout_once`` lays a figure out as ``fig.tight_layout()`` does (its measuring once
+    per axes changes nothing), and a constrained figure as ``draw_without_rendering`` then
+    the PNG's ``savefig`` at 150 dpi did: the same Axes positions, as drawn, to 1e-12 of the
+    figure (the same arithmetic in the same order: equal but for rounding)."""
+    import matplotlib.pyplot as plt
+
+    for layout in (None, "constrained"):
+        ours, theirs = (_figure_with_outside_legend("below", layout) for _ in range(2))
+        figures._layout_once(ours)
+        ours.draw_without_rendering()   # no engine left: places a colour bar, lays out nothing
+        if layout is None:
+            theirs.tight_layout()
+        else:
+            theirs.draw_without_rendering()
+            theirs.set_dpi(figures.PNG_DPI)
+            theirs.draw_without_rendering()
+        for a, b in zip(ours.axes, theirs.axes):
+            assert np.allclose(a.get_position().bounds, b.get_position().bounds,
+                               rtol=0, atol=1e-12), layout
+        plt.close(ours)
+        plt.close(theirs)
