@@ -45,7 +45,7 @@ def captured(monkeypatch):
     def spy(fig, path):
         from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-        written = save(fig, path)   # drawn (twice): the layout is final, the ticks are set
+        written = save(fig, path)   # laid out and drawn: the layout is final, the ticks set
         canvas = FigureCanvasAgg(fig)   # save closed the figure: a canvas to measure with
         axes = []
         for ax in fig.axes:
