@@ -202,6 +202,15 @@ def report(r: dict) -> str:
     lines.append(f"twin: entire structure {t['entire']:.3f} s; twin run compiled "
                  f"{t['twin']:.3f} s (ratio {t['entire'] / t['twin']:.2f}), Python "
                  f"{t['twin_python']:.3f} s (ratio {t['entire'] / t['twin_python']:.2f})")
+    tf, hy = r["transfer-function"], r["hydraulic"]
+    for label, ratio, goal in (
+            ("MuJoCo rig, transfer-function actuator, whole run / bare mj_step",
+             tf["bare"] / tf["run"], 0.8),
+            ("MuJoCo rig, hydraulic actuator, whole run / bare mj_step",
+             hy["bare"] / hy["run"], 0.7),
+            ("twin run / entire structure", t["entire"] / t["twin"], 0.5)):
+        lines.append(f"goal: {label} at least {goal}: {ratio:.2f} "
+                     f"({'met' if ratio >= goal else 'NOT MET'})")
     if "cli" in r:
         c = r["cli"]
         lines.append(f"a fresh process's `sstt run` (embedded default): first "

@@ -84,6 +84,7 @@ from sstt_mj.structure.bouc_wen_compiled import (  # noqa: F401 (re-exported)
     _dgemv,
     _gemv_of,
     _numpy_blas,
+    gemv_reason,
     bw_energy_increment,
     bw_response_z,
     bw_update,
@@ -186,21 +187,21 @@ def _i64(typingctx, addr):
 
 
 def blas_reason() -> str | None:
-    """None when the C functions are found and the BLAS routine gives ``numpy.dot``'s
-    products to the bit (checked on random products of the loop's sizes), else why not."""
+    """None when the C functions are found and the BLAS routines give ``numpy.dot``'s
+    products to the bit (:func:`~sstt_mj.structure.bouc_wen_compiled.gemv_reason` for the
+    matrix-vector product, then the dot product on random vectors of the loop's sizes),
+    else why not."""
+    why = gemv_reason()
+    if why:
+        return why
     try:
-        fn, dot = _c_functions()[2:]
+        dot = _c_functions()[3]
     except (OSError, StopIteration, AttributeError) as exc:
         return f"the C functions were not found ({exc})"
     rng = np.random.default_rng(16)
     for rows in range(2, 12):
-        M = rng.standard_normal((rows + 1, rows))
-        x = rng.standard_normal(rows)
-        y = np.zeros(rows + 1)
-        _gemv_of(fn, M, x, y)
-        if not (np.array_equal(y, np.dot(M, x)) and np.array_equal(y, M @ x)):
-            return "numpy.dot does not use the BLAS routine found (its sums differ)"
-        if _dot_of(dot, x, M[0]) != float(x @ M[0]) or _dot_of(dot, x, x) != x.dot(x):
+        x, y = rng.standard_normal(rows), rng.standard_normal(rows)
+        if _dot_of(dot, x, y) != float(x @ y) or _dot_of(dot, x, x) != x.dot(x):
             return "numpy's dot product does not use the BLAS routine found"
     return None
 
