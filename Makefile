@@ -29,12 +29,16 @@ $(OPENSEES_STAMP): pyproject.toml | $(STAMP)
 		echo "make: the opensees extra did not install; tests/test_opensees.py will skip"
 	touch $(OPENSEES_STAMP)
 
-# -n auto: the tests spread over every core (pytest-xdist, in the test extra)
+# the tests spread over every core (pytest-xdist, in the test extra), one worker more than
+# cores: many tests wait on subprocesses, sockets and real-time loops (on 2 cores: 181 s
+# with 3 workers against 227 s with 2, measured side by side)
+WORKERS = $(shell $(BIN)/python -c 'import os; print((os.cpu_count() or 1) + 1)' 2>/dev/null || echo 2)
+
 test: $(STAMP) $(OPENSEES_STAMP)
-	$(BIN)/python -m pytest -q -m "not slow" -n auto --dist worksteal
+	$(BIN)/python -m pytest -q -m "not slow" -n $(WORKERS) --dist worksteal
 
 test-all: $(STAMP) $(OPENSEES_STAMP)
-	$(BIN)/python -m pytest -q -n auto --dist worksteal
+	$(BIN)/python -m pytest -q -n $(WORKERS) --dist worksteal
 
 bench: $(STAMP)
 	$(BIN)/python bench/bench_backbone.py
