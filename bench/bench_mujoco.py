@@ -93,9 +93,11 @@ def main(argv=None) -> int:
               f"{rtf[kind]:6.1f}x real time")
         if kind == "mujoco":
             mj_loop = loop
-    print(f"  MuJoCo rig / twin speed: {rtf['mujoco'] / rtf['twin']:.2f}; "
-          f"goal 40x -> {'met' if rtf['mujoco'] >= 40 else 'not met'}")
-    print("\nper physics sample (250 us of simulated time at 4 kHz):")
+    print(f"  MuJoCo rig at {rtf['mujoco']:.1f}x real time (the twin's speed x "
+          f"{rtf['mujoco'] / rtf['twin']:.2f}); goal 40x -> "
+          f"{'met' if rtf['mujoco'] >= 40 else 'not met'}")
+    print("\nper physics sample (250 us of simulated time at 4 kHz), each part called from "
+          "Python\n(the Python path's costs; the compiled loop runs them in one call):")
     for name, us in parts(mj_loop):
         print(f"  {us:7.2f} us  {name}")
     if not a.no_profile:
