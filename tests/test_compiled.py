@@ -74,6 +74,11 @@ def _same(cfg: RunConfig, monkeypatch):
     if hasattr(inner_p, "filt"):
         assert np.array_equal(inner_p.filt.x, getattr(ctrl_c, "controller", ctrl_c).filt.x)
     assert lp.force_loop.command == lc.force_loop.command
+    kp, kc = lp.steps.compensator, lc.steps.compensator
+    for part in ("", "predictor", "filter"):   # the compensator's state after the run
+        if kp is not None and (not part or hasattr(kp, part)):
+            assert _state(getattr(kp, part) if part else kp) == \
+                _state(getattr(kc, part) if part else kc)
     return lp, Hc
 
 
@@ -246,14 +251,47 @@ def test_twin_whole_steps_stop_as_the_python_loop_does(monkeypatch):
     assert why is not None and "force capacity" in why
 
 
-def test_mujoco_whole_steps_with_a_compensator_kept_python(monkeypatch):
-    """A compensator keeps the structural side in Python (the samples compiled)."""
-    cfg = _cfg(rig={"kind": "mujoco", "end_stops": False, "force_noise_rms_n": 5.0},
-               compensator={"kind": "polynomial"})
-    _same(cfg, monkeypatch)
+COMPENSATED_RIGS = {
+    "twin": {"rig": {"kind": "twin"}},
+    "mujoco-tf": {"rig": {"kind": "mujoco", "end_stops": False, "force_noise_rms_n": 5.0}},
+    "mujoco-hydraulic-fvc": {"rig": {"kind": "mujoco", "end_stops": False},
+                             "actuator": {"model": "hydraulic"},
+                             "compensator": {"interaction": "floor-velocity"}},
+}
+
+
+@pytest.mark.parametrize("kind", ["polynomial", "feedforward", "adaptive"])
+@pytest.mark.parametrize("rig", list(COMPENSATED_RIGS))
+def test_whole_steps_with_a_compensator(kind, rig, monkeypatch):
+    """The compensator run inside the whole compiled steps (twin_steps): every history,
+    the parts' and the compensator's states as the Python loop leaves them."""
+    kw = {k: dict(v) for k, v in COMPENSATED_RIGS[rig].items()}
+    kw["compensator"] = {**kw.get("compensator", {}), "kind": kind}
+    cfg = _cfg(**kw)
+    monkeypatch.delenv(compiled.ENV_PYTHON_LOOP, raising=False)
     loop = build_loop(cfg, building_from(cfg))
+    assert compiled.compiled_steps(loop.force_loop).whole_steps_reason(loop.steps) is None
+    lp, H = _same(cfg, monkeypatch)
+    assert not np.array_equal(H.reference_force, H.base_shear)   # it did compensate
+    if kind == "adaptive":   # the RLS adapted (its coefficients moved off their start)
+        k = lp.steps.compensator
+        assert not np.array_equal(k.theta, k.theta0)
+
+
+def test_whole_steps_with_a_compensator_of_another_type_kept_python(monkeypatch):
+    """A compensator of another type (here a subclass) keeps the structural side in
+    Python, the samples compiled."""
+    from controllers.compensators import PolynomialExtrapolation
+
+    class Mine(PolynomialExtrapolation):
+        pass
+    cfg = _cfg(rig={"kind": "twin"}, compensator={"kind": "polynomial"})
+    monkeypatch.delenv(compiled.ENV_PYTHON_LOOP, raising=False)
+    loop = build_loop(cfg, building_from(cfg))
+    k = loop.steps.compensator
+    loop.steps.compensator = Mine(k.delay_s, k.dt, k.order, k.gain)
     fast = compiled.compiled_steps(loop.force_loop)
-    assert "compensator" in fast.whole_steps_reason(loop.steps)
+    assert "another type" in fast.whole_steps_reason(loop.steps)
 
 
 def test_mujoco_hydraulic_leaves_the_cylinder_as_in_python(monkeypatch):
@@ -267,11 +305,7 @@ def test_mujoco_hydraulic_leaves_the_cylinder_as_in_python(monkeypatch):
     assert why is not None and "left the cylinder" in why
 
 
-def test_twin_whole_steps_not_used_with_a_compensator(monkeypatch):
-    cfg = _cfg(rig={"kind": "twin"}, compensator={"kind": "polynomial"})
-    _same(cfg, monkeypatch)
-    loop = build_loop(cfg, building_from(cfg))
-    fast = compiled.compiled_steps(loop.force_loop)
-    assert "compensator" in fast.whole_steps_reason(loop.steps)
+def test_twin_whole_steps_without_a_compensator(monkeypatch):
+    monkeypatch.delenv(compiled.ENV_PYTHON_LOOP, raising=False)
     loop = build_loop(_cfg(rig={"kind": "twin"}), building_from(_cfg()))
     assert compiled.compiled_steps(loop.force_loop).whole_steps_reason(loop.steps) is None

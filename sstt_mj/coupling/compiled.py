@@ -110,22 +110,25 @@ EVENT_CAPACITY = 64
  A_DDOT, A_TA, A_TB, A_TZ, A_TIN, A_CA, A_CB, A_CZ, A_CIN, A_SHEAR_ROW, A_TMP1, A_TMP2,
  A_HU, A_HV, A_HA, A_HTABLE, A_HSEP, A_HCBA, A_HSHEAR, A_HREF, A_HACH, A_HSTROKE, A_HCMD,
  A_SUMB, A_SU, A_SV, A_SA, A_SACC, A_APPLIED, A_BW, A_BZ, A_BX, A_BE, A_BPEAK, A_BFH,
- A_BYQ, A_BYV, A_N) = range(71)
+ A_BYQ, A_BYV, A_KW, A_KBUF, A_KM, A_KXU, A_KOUT, A_KTHETA, A_KPM, A_KR, A_KF, A_KPHI,
+ A_KPPHI, A_KK, A_KOUTER, A_KLO, A_KHI, A_N) = range(86)
 
 (P_CLIM, P_FGAIN, P_FLIM, P_FFRIC, P_CAP, P_RPISTON, P_RTABLE, P_KP, P_KD, P_H, P_STROKE,
  P_HA, P_HL, P_HVD, P_HBETA, P_HHS, P_F11, P_F12, P_F21, P_F22, P_G1, P_G2, P_HLIM, P_HD,
  P_HCL, P_HPS, P_HPR, P_HKQ, P_HDP0, P_HLAM, P_HRLAM, P_HFC, P_HVC, P_HB, P_DT,
- P_TDT, P_TCMS, P_TLIMSQ, P_TLBOUND, P_N) = range(40)
+ P_TDT, P_TCMS, P_TLIMSQ, P_TLBOUND, P_KGAIN, P_KC1, P_KC2, P_KFORGET, P_KCAP,
+ P_N) = range(45)
 
 (X_FORCE, X_LVDT, X_SLAB, X_TIME, X_XG, X_VG, X_AFORCE, X_HP1, X_HP2, X_HX, X_HXD, X_HPF,
  X_HROD, X_HPEAKOUT, X_HPEAKP, X_HLOWP, X_OPEN_T, X_OPEN_SIDE, X_OPEN_V, X_OPEN_PEAK,
- X_STROKE, X_RATE, X_TTABLE, X_TMRA, X_SEAL, X_N) = range(26)
+ X_STROKE, X_RATE, X_TTABLE, X_TMRA, X_SEAL, X_KRPREV, X_KPEAK, X_N) = range(28)
 
 (I_RIG, I_CTRL, I_HAS_CLIM, I_HAS_FLIM, I_CSAT, I_FSAT, I_CN, I_ACT, I_HAS_CAP, I_AN,
  I_DSAMPLES, I_DK, I_ACLAMPED, I_HSAT, I_HOUT, I_HSUB, I_TABLE, I_NRNZ, I_QP, I_VP, I_VT,
  I_V0, I_NFLOORS, I_UFORCE, I_UTABLE, I_SLOAD, I_STABLE, I_NOISY, I_NSENS, I_CELL, I_VM,
  I_STOPS, I_OPEN, I_EVC, I_SUBSTEPS, I_TNI, I_TNC, I_Q0, I_STACC, I_SPISTON, I_LEFT,
- I_FRICTION, I_SLIMIT, I_NSTORIES, I_APPLIED, I_N) = range(46)
+ I_FRICTION, I_SLIMIT, I_NSTORIES, I_APPLIED, I_KIND, I_KORDER, I_KN, I_KFN, I_KADAPT,
+ I_N) = range(51)
 
 
 RIG_MUJOCO, RIG_TWIN = 0, 1
@@ -133,6 +136,7 @@ CTRL_PASS, CTRL_FILTER, CTRL_FLOOR = 0, 1, 2
 ACT_TF, ACT_IDEAL, ACT_HYD = 0, 1, 2
 TABLE_IDEAL, TABLE_SERVO = 0, 1
 CELL_INLINE, CELL_ROD, CELL_MOUNT = 0, 1, 2
+COMP_NONE, COMP_POLY, COMP_FEEDFORWARD, COMP_ADAPTIVE = 0, 1, 2, 3
 
 
 def _python_forced() -> bool:
@@ -587,6 +591,107 @@ def _newmark_step(gemv, A_, B_, z_, in_, t1_, t2_, rows, inputs):
 
 
 @numba.njit(cache=True)
+def _extrapolate(A, P, I, base_shear):
+    """``PolynomialExtrapolation.step``: the base shear into the buffer, the start-up's
+    held sample or ``weights @ buf`` (numpy's ``cblas_ddot``)."""
+    order = I[I_KORDER]
+    buf = numba.carray(_f64(A[A_KBUF]), order + 1)
+    for i in range(order, 0, -1):
+        buf[i] = buf[i - 1]
+    buf[0] = base_shear
+    if I[I_KN] < order:
+        I[I_KN] += 1
+        return P[P_KGAIN] * base_shear
+    return _ddot(A[A_DDOT], order + 1, A[A_KW], A[A_KBUF])
+
+
+@numba.njit(cache=True)
+def _adaptive(A, P, X, I, base_shear, achieved):
+    """``AdaptiveCompensator.step`` line by line (its products by numpy's ``cblas_dgemv``
+    and ``cblas_ddot``, its elementwise operations in numpy's order)."""
+    gemv, dot = A[A_DGEMV], A[A_DDOT]
+    R = numba.carray(_f64(A[A_KR]), 3)
+    f = numba.carray(_f64(A[A_KF]), 4)
+    theta = numba.carray(_f64(A[A_KTHETA]), 3)
+    Pm = numba.carray(_f64(A[A_KPM]), 9)
+    phi = numba.carray(_f64(A[A_KPHI]), 3)
+    Pphi = numba.carray(_f64(A[A_KPPHI]), 3)
+    K = numba.carray(_f64(A[A_KK]), 3)
+    outer = numba.carray(_f64(A[A_KOUTER]), 9)
+    lo = numba.carray(_f64(A[A_KLO]), 3)
+    hi = numba.carray(_f64(A[A_KHI]), 3)
+    c1, c2 = P[P_KC1], P[P_KC2]
+    R[2] = R[1]
+    R[1] = R[0]
+    R[0] = base_shear
+    f[3] = f[2]
+    f[2] = f[1]
+    f[1] = f[0]
+    f[0] = achieved
+    I[I_KN] += 1
+    a = abs(achieved)
+    if a > X[X_KPEAK]:          # Python's max(peak, abs(f))
+        X[X_KPEAK] = a
+    peak = X[X_KPEAK]
+    if I[I_KADAPT] and I[I_KN] > 4 and peak > 0:
+        inv = 1.0 / peak
+        phi[0] = f[1] * inv
+        phi[1] = c1 * (f[1] - f[2]) * inv
+        phi[2] = c2 * (f[1] - 2 * f[2] + f[3]) * inv
+        _dgemv(gemv, 3, 3, A[A_KPM], A[A_KPHI], A[A_KPPHI])
+        denom = 1.0 + _ddot(dot, 3, A[A_KPHI], A[A_KPPHI])
+        err = X[X_KRPREV] * inv - _ddot(dot, 3, A[A_KPHI], A[A_KTHETA])
+        s = 1.0 / denom
+        for i in range(3):
+            K[i] = Pphi[i] * s
+        for i in range(3):
+            theta[i] = theta[i] + K[i] * err
+        for i in range(3):      # np.clip with array bounds (NaN kept)
+            t = theta[i]
+            if t < lo[i]:
+                theta[i] = lo[i]
+            elif t > hi[i]:
+                theta[i] = hi[i]
+        for i in range(3):
+            for j in range(3):
+                outer[3 * i + j] = K[i] * Pphi[j]
+        for i in range(9):
+            Pm[i] = Pm[i] - outer[i]
+        if (Pm[0] + Pm[4]) + Pm[8] < P[P_KCAP]:   # np.trace: the diagonal in order
+            for i in range(9):
+                Pm[i] = Pm[i] / P[P_KFORGET]
+    if I[I_KN] < 3:
+        r = theta[0] * base_shear
+    else:
+        phi[0] = R[0] * 1.0
+        phi[1] = c1 * (R[0] - R[1]) * 1.0
+        phi[2] = c2 * (R[0] - 2 * R[1] + R[2]) * 1.0
+        r = _ddot(dot, 3, A[A_KTHETA], A[A_KPHI])
+    X[X_KRPREV] = r
+    return r
+
+
+@numba.njit(cache=True)
+def _compensate(A, P, X, I, base_shear, achieved):
+    """``compensator.step(base_shear, achieved_force)`` of the kind in ``I[I_KIND]``."""
+    kind = I[I_KIND]
+    if kind == COMP_ADAPTIVE:
+        return _adaptive(A, P, X, I, base_shear, achieved)
+    u = _extrapolate(A, P, I, base_shear)
+    if kind == COMP_POLY:
+        return u
+    # ModelFeedforward: its StateSpaceFilter.step on the prediction
+    fn = I[I_KFN]
+    kxu = numba.carray(_f64(A[A_KXU]), fn + 1)
+    kout = numba.carray(_f64(A[A_KOUT]), fn + 2)
+    kxu[fn] = u
+    _dgemv(A[A_DGEMV], fn + 2, fn + 1, A[A_KM], A[A_KXU], A[A_KOUT])
+    for i in range(fn):
+        kxu[i] = kout[i]
+    return kout[fn]
+
+
+@numba.njit(cache=True)
 def twin_steps(A, n0, n1, substeps):
     """Structural steps ``n0 .. n1 - 1`` of the coupling loop (the numerical twin or the
     MuJoCo rig, the linear Newmark computational floors, no compensator): the reference
@@ -626,8 +731,11 @@ def twin_steps(A, n0, n1, substeps):
     sacc = numba.carray(_i64(A[A_SACC]), _BIG)
     zbuf0 = A[A_ZBUF]
     step_noise = 8 * substeps * I[I_NSENS]
+    compensated = I[I_KIND] != COMP_NONE
     for n in range(n0, n1):
         r = hshear[n]
+        if compensated:   # StructuralSteps.reference
+            r = _compensate(A, P, X, I, r, hach[n])
         A[A_ZBUF] = zbuf0 + (n - n0) * step_noise
         u = _samples(A, P, X, I, r, n * substeps, substeps)
         force = X[X_AFORCE]
@@ -718,6 +826,28 @@ def twin_steps(A, n0, n1, substeps):
 
 
 # ---- building ---------------------------------------------------------------------------------
+def _compensator_kind(k) -> int | None:
+    """The kind :func:`twin_steps` runs for compensator ``k`` (its exact type, arrays of
+    the expected layout), or None (it then runs in Python)."""
+    from controllers.compensators import (AdaptiveCompensator, ModelFeedforward,
+                                          PolynomialExtrapolation)
+
+    def ok(*arrays):
+        return all(a.flags.c_contiguous and a.dtype == np.float64 for a in arrays)
+    if type(k) is PolynomialExtrapolation:
+        return COMP_POLY if ok(k.weights, k.buf) else None
+    if type(k) is ModelFeedforward:
+        p, f = k.predictor, k.filter
+        if type(p) is PolynomialExtrapolation and ok(p.weights, p.buf, f._M, f._xu, f._out):
+            return COMP_FEEDFORWARD
+        return None
+    if type(k) is AdaptiveCompensator:
+        arrays = (k.theta, k.P, k.R, k.f, k.phi, k.Pphi, k._k, k._outer, k.lo, k.hi)
+        if ok(*arrays) and k.P.shape == (3, 3) and len(k.R) == 3 and len(k.f) == 4:
+            return COMP_ADAPTIVE
+    return None
+
+
 def not_compiled_reason(rig, controller, check=None) -> str | None:
     """Why the force loop of ``rig`` and ``controller`` runs in Python, or None when the
     compiled path covers it."""
@@ -1061,8 +1191,8 @@ class CompiledSteps:
             return "the twin's floors yield"
         if type(comp) is not ComputationalSubstructure or type(comp.nm) is not Newmark:
             return "computational floors other than the linear Newmark ones"
-        if steps.compensator is not None:
-            return "a compensator runs in Python"
+        if steps.compensator is not None and _compensator_kind(steps.compensator) is None:
+            return "a compensator of another type runs in Python"
         if steps.left_cylinder is not None and self.I[I_ACT] != ACT_HYD:
             return "a cylinder check of another actuator"
         return None
@@ -1107,6 +1237,51 @@ class CompiledSteps:
         for slot, arr in parts:
             A[slot] = _addr(arr)
         self._H = H
+        self._bind_compensator(steps.compensator)
+
+    def _bind_compensator(self, k) -> None:
+        """The compensator's arrays (shared) and parameters for :func:`twin_steps`."""
+        A, P, I = self.A, self.P, self.I
+        I[I_KIND] = kind = COMP_NONE if k is None else _compensator_kind(k)
+        self._kpart = k
+        if kind == COMP_NONE:
+            return
+        if kind == COMP_ADAPTIVE:
+            I[I_KADAPT] = bool(k.adapt)
+            P[P_KC1], P[P_KC2] = k.tau / k.dt, (k.tau / k.dt) ** 2   # as _regressor
+            P[P_KFORGET], P[P_KCAP] = k.forgetting, k.trace_cap
+            parts = ((A_KTHETA, k.theta), (A_KPM, k.P), (A_KR, k.R), (A_KF, k.f),
+                     (A_KPHI, k.phi), (A_KPPHI, k.Pphi), (A_KK, k._k),
+                     (A_KOUTER, k._outer), (A_KLO, k.lo), (A_KHI, k.hi))
+        else:
+            pred = k.predictor if kind == COMP_FEEDFORWARD else k
+            I[I_KORDER] = pred.order
+            P[P_KGAIN] = pred.gain
+            parts = ((A_KW, pred.weights), (A_KBUF, pred.buf))
+            if kind == COMP_FEEDFORWARD:
+                f = k.filter
+                I[I_KFN] = f._n
+                parts += ((A_KM, f._M), (A_KXU, f._xu), (A_KOUT, f._out))
+        for slot, arr in parts:
+            A[slot] = _addr(arr)
+
+    def _load_compensator(self) -> None:
+        """The compensator's scalar states into the arrays (before :func:`twin_steps`)."""
+        kind, k = self.I[I_KIND], self._kpart
+        if kind == COMP_ADAPTIVE:
+            self.I[I_KN] = k._n
+            self.X[X_KRPREV], self.X[X_KPEAK] = k.r_prev, k.peak
+        elif kind != COMP_NONE:
+            self.I[I_KN] = (k.predictor if kind == COMP_FEEDFORWARD else k)._n
+
+    def _sync_compensator(self) -> None:
+        """The arrays' compensator scalar states back into it (after :func:`twin_steps`)."""
+        kind, k = self.I.item(I_KIND), self._kpart
+        if kind == COMP_ADAPTIVE:
+            k._n = self.I.item(I_KN)
+            k.r_prev, k.peak = self.X.item(X_KRPREV), self.X.item(X_KPEAK)
+        elif kind != COMP_NONE:
+            (k.predictor if kind == COMP_FEEDFORWARD else k)._n = self.I.item(I_KN)
 
     def run_steps(self, n0: int, n1: int, substeps: int) -> int:
         """Structural steps ``n0 .. n1 - 1`` whole (:func:`twin_steps`); returns ``n1``,
@@ -1115,6 +1290,7 @@ class CompiledSteps:
         A, X, rig, comp = self.A, self.X, self.rig, self._comp
         comp.nm.state = np.ascontiguousarray(comp.nm.state, dtype=np.float64)
         A[A_CZ] = _addr(comp.nm.state)
+        self._load_compensator()
         if self.mujoco:
             if self._noisy:   # the chunk's noise, in the Python path's order
                 state = rig._rng.bit_generator.state
@@ -1140,6 +1316,7 @@ class CompiledSteps:
             rig._mass_rel_accel, rig.table_accel = x[X_TMRA], x[X_TTABLE]
             self.act.force = x[X_AFORCE]
             done = abs(m)
+        self._sync_compensator()
         if done > n0:
             self._last = (self._H.command.item(done), done * substeps)
         return m
