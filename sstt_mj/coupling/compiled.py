@@ -26,12 +26,21 @@ the histories are those of the Python path to the bit (``tests/test_compiled.py`
   once per structural step);
 * the records of the reference, command and load cell at the physics rate.
 
-With the linear Newmark computational floors and no compensator (the paper case, on the
-linear twin or the MuJoCo rig) :meth:`CompiledSteps.run_steps` goes further: whole
-structural steps (:func:`twin_steps`: the samples, the twin's Newmark step or the MuJoCo
+With the linear Newmark computational floors (the paper case, on the linear twin or the
+MuJoCo rig) :meth:`CompiledSteps.run_steps` goes further: whole structural steps
+(:func:`twin_steps`: the reference, the samples, the twin's Newmark step or the MuJoCo
 rig's sensors read as :meth:`MuJoCoRig.sample` reads them, the computational Newmark step,
 the record of the step in the histories, the every-step divergence and cylinder tests),
-the coupling loop doing the checks of every 100 steps between two calls.
+the coupling loop doing the checks of every 100 steps between two calls. The reference is
+the last step's base shear, or what the compensator makes of it and of the achieved force
+(``StructuralSteps.reference``): :class:`~controllers.compensators.
+PolynomialExtrapolation` (:func:`_extrapolate`: ``weights @ buf`` by ``cblas_ddot``),
+:class:`~controllers.compensators.ModelFeedforward` (that predictor, then its
+``StateSpaceFilter.step`` by ``cblas_dgemv``) or :class:`~controllers.compensators.
+AdaptiveCompensator` (:func:`_adaptive`: the recursive least squares line by line,
+``np.dot(P, phi)`` by ``cblas_dgemv``, the dot products by ``cblas_ddot``, the clip, the
+trace and the elementwise updates in numpy's order); their arrays are shared, their
+scalar states (``_n``, ``r_prev``, ``peak``) copied in and back around each call.
 
 The state-space products go through the very BLAS routines ``numpy.dot`` and ``@`` use
 (``cblas_dgemv`` and ``cblas_ddot`` of NumPy's bundled OpenBLAS, by their addresses;
@@ -53,8 +62,8 @@ What is not compiled runs in Python (:func:`compiled_steps` returns None and say
 :func:`not_compiled_reason`): a controller given as a ``module:Class``, a controller, rig or
 actuator of another type, a command check (the real-time target's); the whole structural
 steps of :meth:`CompiledSteps.run_steps` also need linear Newmark computational floors and
-no compensator. The environment variable ``SSTT_PYTHON_LOOP=1`` forces the Python path
-everywhere (for debugging: the two paths give the same numbers;
+no compensator or one of exactly those three types. The environment variable
+``SSTT_PYTHON_LOOP=1`` forces the Python path everywhere (for debugging: the two paths give the same numbers;
 ``tests/test_compiled.py``, ``tests/test_compiled_yielding.py``).
 
 State: while a run uses it, the parts' scalar states (the actuator's force and counts, the
@@ -694,8 +703,8 @@ def _compensate(A, P, X, I, base_shear, achieved):
 @numba.njit(cache=True)
 def twin_steps(A, n0, n1, substeps):
     """Structural steps ``n0 .. n1 - 1`` of the coupling loop (the numerical twin or the
-    MuJoCo rig, the linear Newmark computational floors, no compensator): the reference
-    (last step's base shear), the physics samples, the twin's step or the rig's sensors,
+    MuJoCo rig, the linear Newmark computational floors): the reference (last step's
+    base shear, through the compensator if any: :func:`_compensate`), the physics samples, the twin's step or the rig's sensors,
     the computational step, the record of the step and the tests of every step
     (``StructuralSteps.finish``). Returns ``n1``, or ``-m`` when a test of step ``m``
     failed (the caller looks at that step, as ``finish`` does)."""
@@ -1182,7 +1191,7 @@ class CompiledSteps:
         """Why the structural side of the twin's steps runs in Python (``steps``: the run's
         :class:`~sstt_mj.coupling.loop.StructuralSteps`), or None when :meth:`run_steps`
         covers it: the linear twin, the linear Newmark computational floors, no
-        compensator, no cylinder to leave."""
+        compensator or one :func:`_compensator_kind` knows, no cylinder to leave."""
         from sstt_mj.computational import ComputationalSubstructure
         from sstt_mj.structure.newmark import Newmark
 

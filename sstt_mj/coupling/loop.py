@@ -18,7 +18,7 @@ non-finite value anywhere, ends as if it had completed.
 
 Where :mod:`sstt_mj.coupling.compiled` covers the parts, :meth:`CouplingLoop.run` runs the
 physics samples of each step compiled, and with the linear Newmark computational floors
-and no compensator the whole structural step, with the same numbers to the bit (``SSTT_PYTHON_LOOP=1`` forces the
+and no compensator or one it compiles the whole structural step, with the same numbers to the bit (``SSTT_PYTHON_LOOP=1`` forces the
 Python loop); the parts' scalar states are written back before each check that reads them
 and at the end of the run.
 
