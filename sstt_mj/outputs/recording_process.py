@@ -160,6 +160,10 @@ def main(argv: list[str]) -> None:
     """The child: ``PATH PARENT_PID``; exits 0 once ``PATH`` is written, else 1 with an
     ``error: ...`` line (or :data:`EXIT_PARENT_GONE`)."""
     path, parent = Path(argv[0]), int(argv[1])
+    try:   # below the parent: rerun's own threads take the cores the parent leaves idle,
+        os.nice(10)   # never its figures' (on 2 cores: the recording's cost, not its CPU)
+    except (AttributeError, OSError):
+        pass
     temporary: list[Path] = []
     box: dict = {}
     arrived = threading.Event()
