@@ -33,12 +33,18 @@ $(OPENSEES_STAMP): pyproject.toml | $(STAMP)
 # cores: many tests wait on subprocesses, sockets and real-time loops (on 2 cores: 181 s
 # with 3 workers against 227 s with 2, measured side by side)
 WORKERS = $(shell $(BIN)/python -c 'import os; print((os.cpu_count() or 1) + 1)' 2>/dev/null || echo 2)
+# bytecode caches are written for the tests even where PYTHONDONTWRITEBYTECODE is set: about
+# a hundred Python processes start during them, and without the caches each one compiles
+# sstt_mj's sources again and each worker rewrites every test module's asserts again
+# (they go to __pycache__, which git ignores). tests/conftest.py fills numba's cache once
+# (python -m sstt_mj.coupling.precompile) while the workers collect the tests.
+TEST_ENV = PYTHONDONTWRITEBYTECODE=
 
 test: $(STAMP) $(OPENSEES_STAMP)
-	$(BIN)/python -m pytest -q -m "not slow" -n $(WORKERS) --dist worksteal
+	$(TEST_ENV) $(BIN)/python -m pytest -q -m "not slow" -n $(WORKERS) --dist worksteal
 
 test-all: $(STAMP) $(OPENSEES_STAMP)
-	$(BIN)/python -m pytest -q -n $(WORKERS) --dist worksteal
+	$(TEST_ENV) $(BIN)/python -m pytest -q -n $(WORKERS) --dist worksteal
 
 bench: $(STAMP)
 	$(BIN)/python bench/bench_backbone.py

@@ -133,11 +133,12 @@ def test_emergency_stop(how):
                 os.kill(os.getpid(), signal.SIGINT)
 
     host.on_cycle = at
-    res = host.run(physics_samples(prepare_motion(CFG)[0], dt, S))
+    before = signal.getsignal(signal.SIGINT)   # SIG_IGN when pytest was started in the
+    res = host.run(physics_samples(prepare_motion(CFG)[0], dt, S))   # background
     assert res.state == "e-stopped" and res.steps == 500, res.message
     assert ("test button" if how == "method" else "SIGINT") in res.message
     assert sent[-1].flags & Cmd.ESTOP and rig.engine.status & Status.ESTOP
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    assert signal.getsignal(signal.SIGINT) is before  # restored
     _assert_nothing_out_of_limits(sent, commands, WIDE)
 
 
