@@ -97,7 +97,7 @@ def main():
     print(f"motion {result.motion.name}, {T:.0f} s simulated, rig {a.rig}; "
           f"{os.cpu_count()} cores, load average {load:.1f}")
     print(f"run (reference + substructured + metrics):       {t_run:7.2f} s")
-    print(f"sstt run as a new process, least of {a.repeat}: without recording.rrd "
+    print(f"new processes of sstt run, least of {a.repeat}: without recording.rrd "
           f"{min(without):.2f} s, with it ({size / 1e6:.1f} MB) {min(with_):.2f} s (CPU of "
           f"the processes: {min(cpu_without):.2f} s, {min(cpu_with):.2f} s)")
     print(f"recording's cost to the user (with - without), the first in its process: "
