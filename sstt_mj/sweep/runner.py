@@ -48,9 +48,8 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator
+from typing import TYPE_CHECKING, Any, Iterator
 
-import pandas as pd
 import tomli_w
 
 from sstt_mj.config import (ALIASES, ConfigError, RunConfig, canonical_key, migrate_config,
@@ -60,6 +59,9 @@ from sstt_mj.outputs import files as _files
 from sstt_mj.outputs.status import (ERROR, EXIT_ERROR, EXIT_OK, EXIT_STRICT, EXIT_UNSTABLE,
                                     LIMITS_EXCEEDED, OK, STATUSES, UNSTABLE)
 from sstt_mj.sweep.sampling import Sample, parse_sample
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 SPEC_KEYS = ("base_config", "base", "grid", "points", "map", "sample")
 MAX_POINTS = 10_000
@@ -510,6 +512,8 @@ def _dig(d, keys):
 
 def _frame(rows: list[dict], swept: list[str], draws: bool = False) -> pd.DataFrame:
     """Rows as a table with fixed column order and dtypes."""
+    import pandas as pd   # here, not at the top: the workers (run_point) never need it
+
     df = pd.DataFrame(rows)
     for col in COLUMNS + swept + (["draw"] if draws else []):
         if col not in df:
@@ -632,6 +636,8 @@ def counts_text(counts: dict[str, int]) -> str:
 
 def _check_part(path: Path) -> dict:
     """The row of a part file; raises ValueError (or a reader's error) when damaged."""
+    import pandas as pd
+
     df = pd.read_parquet(path)
     if len(df) != 1:
         raise ValueError(f"{len(df)} rows, not 1")
