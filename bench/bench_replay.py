@@ -8,9 +8,9 @@ motion) and times:
 * the run in this process (reference, substructured test, metrics): the run's time;
 * ``sstt run`` of the same configuration as a new process each time, without the recording
   (``--no-recording``) and with it, alternately, ``--repeat`` pairs. Each process writes the
-  first recording of its process, as a user's ``sstt run`` does: the recording's process is
-  started before the run (its interpreter and rerun load while the run computes) and writes
-  the file while this one writes the histories and draws the figures. The recording's cost
+  first recording of its process, as a user's ``sstt run`` does: ``write_run`` starts the
+  recording's process first, which writes the file while ``write_run`` writes the
+  histories and draws the figures. The recording's cost
   to the user is the difference of the two, the least of each kind (the least disturbed by
   other work; on a busy machine the child's CPU time competes with the parent's);
 * ``write_recording`` in this process (the fallback path: a daemonic worker,
